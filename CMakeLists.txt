@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.25)
+project(stride VERSION 0.1.0 LANGUAGES C CXX)
+
+# One executable, build/stride, holds both targets (robot and sim); the libraries below are the
+# modules of ARCHITECTURE.md, each a pure library with its public headers in include/stride/<module>.
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+find_program(STRIDE_CCACHE ccache)
+if(STRIDE_CCACHE)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${STRIDE_CCACHE})
+  set(CMAKE_C_COMPILER_LAUNCHER ${STRIDE_CCACHE})
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(tinyxml2 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# The flashed binary must run on any x86-64 locomotion computer, so no -march=native here.
+
+# Source files of one module: src/<module>/*.cpp. A helper so that every module is declared the
+# same way and new files are picked up without editing this file.
+function(stride_module name)
+  cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS;EXCLUDE" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/${name}/*.cpp)
+  foreach(ex ${ARG_EXCLUDE})
+    list(REMOVE_ITEM srcs ${CMAKE_SOURCE_DIR}/src/${name}/${ex})
+  endforeach()
+  add_library(stride_${name} STATIC ${srcs})
+  target_include_directories(stride_${name} PUBLIC ${CMAKE_SOURCE_DIR}/include)
+  target_link_libraries(stride_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+endfunction()
+
+stride_module(core DEPS Threads::Threads EXCLUDE alloc_hooks.cpp)
+stride_module(config DEPS stride_core PRIVATE_DEPS yaml-cpp tinyxml2::tinyxml2)
+stride_module(model DEPS stride_config Eigen3::Eigen)
+stride_module(can DEPS stride_core)
+stride_module(app DEPS stride_model stride_config stride_can stride_core)
+
+# Allocation counting replaces global operator new/delete and interposes malloc, so it lives in an
+# object library linked only where counting is wanted: the executable (run reports) and the tests.
+add_library(stride_alloc_hooks OBJECT src/core/alloc_hooks.cpp)
+target_include_directories(stride_alloc_hooks PUBLIC ${CMAKE_SOURCE_DIR}/include)
+
+add_executable(stride src/main.cpp $<TARGET_OBJECTS:stride_alloc_hooks>)
+target_link_libraries(stride PRIVATE stride_app)
+
+enable_testing()
+add_subdirectory(test)

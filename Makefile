@@ -1,0 +1,46 @@
+# A thin front over CMake. `make test` and `make run` each work as the only command on a fresh
+# Debian 12 machine: they install what is missing (deps), build (Release, ccache, -j2), then act.
+BUILD ?= build
+JOBS ?= 2
+# Debian packages the build needs; `make deps` installs those that are missing.
+DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev \
+                libgtest-dev libgmock-dev libbenchmark-dev
+
+.PHONY: all deps configure build test run bench check clean format
+
+all: build
+
+deps:
+	@missing=$$(for p in $(DEB_PACKAGES); do \
+	    dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || echo $$p; \
+	  done); \
+	if [ -z "$$missing" ]; then echo "make deps: all $(words $(DEB_PACKAGES)) packages present"; exit 0; fi; \
+	echo "make deps: installing" $$missing; \
+	sudo=; [ "$$(id -u)" -eq 0 ] || sudo=sudo; \
+	$$sudo apt-get update -q && \
+	DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -q --no-install-recommends $$missing
+
+configure: deps
+	@[ -f $(BUILD)/CMakeCache.txt ] || cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release
+
+build: configure
+	cmake --build $(BUILD) -j$(JOBS)
+
+test: build
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+run: build
+	$(BUILD)/stride check --board boards/anymal_c --calib calib/anymal_c_sim
+	$(BUILD)/stride bench model --samples 100000
+
+bench: build
+	$(BUILD)/stride bench model
+
+check: build
+	$(BUILD)/stride check --board boards/anymal_c --calib calib/anymal_c_sim
+
+format:
+	clang-format -i $$(git ls-files '*.cpp' '*.hpp')
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,68 @@
+// Command-line parsing for the verbs: every verb declares its options once, gets `--help` from
+// them, and reports a bad option or value with the option's name, the value and what is allowed.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+namespace stride::app {
+
+class Args {
+ public:
+  Args(std::string command, std::string summary);
+
+  // An option taking a value (`--name VALUE` or `--name=VALUE`); an empty default means no default.
+  Args& option(const std::string& name, const std::string& value_name, const std::string& help,
+               const std::string& default_value = "");
+  // An option without a value.
+  Args& flag(const std::string& name, const std::string& help);
+  // A positional argument (in order).
+  Args& positional(const std::string& name, const std::string& help, bool required = true);
+
+  // Parses argv[first..argc). Returns true to go on. Returns false with exit_code 0 after printing
+  // --help, or 2 after printing a usage error to stderr.
+  bool parse(int argc, char** argv, int first, int& exit_code);
+
+  bool has(const std::string& name) const;  // given on the command line, or has a default
+  bool flag_set(const std::string& name) const;
+  std::string get(const std::string& name) const;
+  // Typed getters: throw UsageError naming the option, the value and the allowed range.
+  double get_double(const std::string& name, double min, double max) const;
+  long get_int(const std::string& name, long min, long max) const;
+
+  std::string usage() const;
+  const std::string& command() const { return command_; }
+
+ private:
+  struct Spec {
+    std::string name, value_name, help, default_value;
+    bool takes_value = false, positional = false, required = false;
+  };
+  const Spec* find(const std::string& name) const;
+
+  std::string command_, summary_;
+  std::vector<Spec> specs_;
+  std::map<std::string, std::string> values_;
+  std::map<std::string, bool> flags_;
+};
+
+// A bad command line: what was wrong and what is allowed. Verbs let it reach app::main, which
+// prints it with the verb's usage hint and exits with status 2.
+class UsageError : public std::exception {
+ public:
+  explicit UsageError(std::string message) : message_(std::move(message)) {}
+  const char* what() const noexcept override { return message_.c_str(); }
+
+ private:
+  std::string message_;
+};
+
+// Data paths (boards/..., calib/...) are taken relative to the working directory; when not found
+// there, relative to the directory above the executable, so `build/stride check` works from
+// anywhere in a checkout and an installed tree can keep its data beside the binary.
+std::string resolve_data_path(const std::string& path);
+
+int main(int argc, char** argv);
+
+}  // namespace stride::app

@@ -1,0 +1,9 @@
+// The verbs of build/stride, one function each; app::main dispatches on argv[1].
+#pragma once
+
+namespace stride::app {
+
+int verb_check(int argc, char** argv);  // validate a board and calibration
+int verb_bench(int argc, char** argv);  // timing and latency figures
+
+}  // namespace stride::app

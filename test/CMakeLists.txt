@@ -1,0 +1,32 @@
+# One GoogleTest executable per module: test/<module>/*_test.cpp. Every test binary links the
+# allocation hooks so that tests can assert zero heap allocations. Labels: `unit` (fast), `sim`
+# (simulation regression), `long` (excluded from `make test` only if it ever gets slow).
+include(GoogleTest)
+
+function(stride_test module)
+  cmake_parse_arguments(ARG "USES_BINARY" "LABEL" "DEPS" ${ARGN})
+  if(NOT ARG_LABEL)
+    set(ARG_LABEL unit)
+  endif()
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
+  if(NOT srcs)
+    return()
+  endif()
+  add_executable(test_${module} ${srcs} $<TARGET_OBJECTS:stride_alloc_hooks>)
+  target_link_libraries(test_${module} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_${module} PRIVATE
+    STRIDE_SOURCE_DIR="${CMAKE_SOURCE_DIR}" STRIDE_BINARY="$<TARGET_FILE:stride>")
+  gtest_discover_tests(test_${module}
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+    PROPERTIES LABELS ${ARG_LABEL}
+    DISCOVERY_TIMEOUT 60)
+  if(ARG_USES_BINARY)
+    add_dependencies(test_${module} stride)  # the test runs build/stride
+  endif()
+endfunction()
+
+stride_test(core DEPS stride_core)
+stride_test(config DEPS stride_config)
+stride_test(model DEPS stride_model)
+stride_test(can DEPS stride_can)
+stride_test(app DEPS stride_app USES_BINARY)
