@@ -160,6 +160,9 @@ Model build_model(const config::UrdfRobot& urdf) {
     }
     model.foot_body[leg] = kfe + 1;
     model.foot_offset[leg] = it->second.translation;
+    for (const config::UrdfCollision& c : urdf.find_link(foot)->collisions) {
+      if (c.type == config::UrdfGeometryType::kSphere) model.foot_radius[leg] = c.radius;
+    }
   }
 
   for (const config::UrdfLink& link : urdf.links) {
@@ -200,7 +203,7 @@ ConfigVector standing_configuration(const Model& model, const JointVector& joint
       r = r * model.joint_rotation[b] * Eigen::AngleAxisd(joints[j], model.axis[b]).toRotationMatrix();
     }
     const Eigen::Vector3d foot = r * model.foot_offset[leg] + p;
-    lowest = std::min(lowest, foot.z());
+    lowest = std::min(lowest, foot.z() - model.foot_radius[leg]);
   }
   q[2] = -lowest;
   return q;

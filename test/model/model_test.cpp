@@ -236,7 +236,10 @@ TEST_F(ModelTest, StandingConfigurationPutsTheFeetOnTheGround) {
   const ConfigVector q = standing_configuration(*model_, joints);
   foot_jacobians(*model_, data, q);
   double lowest = 1e9;
-  for (int leg = 0; leg < kNumFeet; ++leg) lowest = std::min(lowest, data.foot_position[leg].z());
+  for (int leg = 0; leg < kNumFeet; ++leg) {
+    EXPECT_GT(model_->foot_radius[leg], 0.0);
+    lowest = std::min(lowest, data.foot_position[leg].z() - model_->foot_radius[leg]);
+  }
   EXPECT_NEAR(lowest, 0.0, 1e-12);
   EXPECT_GT(q[2], 0.3);
 }

@@ -65,6 +65,8 @@ struct Model {
   // Each foot: the body it is fixed to (a shank) and the foot centre in that body's frame.
   std::array<int, kNumFeet> foot_body{};
   std::array<Eigen::Vector3d, kNumFeet> foot_offset{};
+  // Radius of the foot's sphere collision (0 if it has none): the foot centre stands this high.
+  std::array<double, kNumFeet> foot_radius{};
   // The three joints of each leg, in kJointNames order (HAA, HFE, KFE), as joint indices 0..11.
   std::array<std::array<int, 3>, kNumFeet> leg_joints{};
 
@@ -85,7 +87,7 @@ struct Model {
 Model build_model(const config::UrdfRobot& urdf);
 
 // A configuration with the base level at the origin in x, y and the given joint angles, raised so
-// that the lowest foot touches z = 0: the standing pose on flat ground.
+// that the lowest foot touches z = 0 (its sphere, not its centre): the standing pose on flat ground.
 ConfigVector standing_configuration(const Model& model, const JointVector& joints);
 
 // q (+) v * dt on the configuration manifold (the base integrates its body-frame twist exactly
