@@ -23,6 +23,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(tinyxml2 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 
@@ -46,7 +48,14 @@ stride_module(core DEPS Threads::Threads EXCLUDE alloc_hooks.cpp)
 stride_module(config DEPS stride_core PRIVATE_DEPS yaml-cpp tinyxml2::tinyxml2)
 stride_module(model DEPS stride_config Eigen3::Eigen)
 stride_module(can DEPS stride_core)
-stride_module(app DEPS stride_model stride_config stride_can stride_core)
+# The ODE simulation target lives in sim/ (one more board, as flight firmware has it), headers in
+# include/stride/sim/. Same URDF, same CAN frames on loopback buses.
+file(GLOB sim_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/sim/*.cpp)
+add_library(stride_sim STATIC ${sim_srcs})
+target_include_directories(stride_sim PUBLIC ${CMAKE_SOURCE_DIR}/include)
+target_link_libraries(stride_sim PUBLIC stride_model stride_config stride_can stride_core PRIVATE PkgConfig::ODE)
+
+stride_module(app DEPS stride_sim stride_model stride_config stride_can stride_core)
 
 # Allocation counting replaces global operator new/delete and interposes malloc, so it lives in an
 # object library linked only where counting is wanted: the executable (run reports) and the tests.

@@ -4,7 +4,7 @@ BUILD ?= build
 JOBS ?= 2
 # Debian packages the build needs; `make deps` installs those that are missing.
 DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev \
-                libgtest-dev libgmock-dev libbenchmark-dev
+                libgtest-dev libgmock-dev libbenchmark-dev libode-dev gnuplot-nox
 
 .PHONY: all deps configure build test run bench check clean format
 
@@ -29,9 +29,10 @@ build: configure
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
 
+# The main job on the simulation target; until the full job (plan and walk over the pallets)
+# exists, the stand scenario.
 run: build
-	$(BUILD)/stride check --board boards/anymal_c --calib calib/anymal_c_sim
-	$(BUILD)/stride bench model --samples 100000
+	$(BUILD)/stride run --scenario stand --duration 12
 
 bench: build
 	$(BUILD)/stride bench model

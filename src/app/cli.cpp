@@ -104,6 +104,7 @@ bool Args::parse(int argc, char** argv, int first, int& exit_code) {
         value = argv[++i];
       }
       values_[name] = value;
+      all_values_[name].push_back(value);
       continue;
     }
     if (next_positional >= positionals.size()) return error("unexpected argument '" + arg + "'");
@@ -130,6 +131,11 @@ std::string Args::get(const std::string& name) const {
   if (auto it = values_.find(name); it != values_.end()) return it->second;
   const Spec* s = find(name);
   return s ? s->default_value : std::string();
+}
+
+std::vector<std::string> Args::get_all(const std::string& name) const {
+  auto it = all_values_.find(name);
+  return it == all_values_.end() ? std::vector<std::string>() : it->second;
 }
 
 double Args::get_double(const std::string& name, double min, double max) const {

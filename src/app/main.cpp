@@ -18,6 +18,7 @@ struct Verb {
 };
 
 constexpr Verb kVerbs[] = {
+    {"run", verb_run, "the main job on a target (--target sim|robot): stand, with a run report"},
     {"check", verb_check, "validate a board and a calibration, print a summary"},
     {"bench", verb_bench, "timing figures: model (FK + Jacobians, CRBA, RNEA)"},
 };

@@ -2,6 +2,7 @@
 // rather than 6x6 spatial matrices: every transform is a rotation plus a translation, every
 // inertia (mass, first moment, rotational), which keeps each algorithm to a few hundred flops.
 #include "stride/model/algorithms.hpp"
+#include "stride/model/geometry.hpp"
 
 #include <Eigen/Geometry>
 #include <cmath>
@@ -11,12 +12,6 @@ namespace {
 
 using Eigen::Matrix3d;
 using Eigen::Vector3d;
-
-inline Matrix3d skew(const Vector3d& x) {
-  Matrix3d s;
-  s << 0.0, -x.z(), x.y(), x.z(), 0.0, -x.x(), -x.y(), x.x(), 0.0;
-  return s;
-}
 
 // Rotation by angle about a unit axis (Rodrigues).
 inline Matrix3d axis_rotation(const Vector3d& a, double angle) {

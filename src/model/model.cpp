@@ -8,25 +8,10 @@
 
 #include "stride/config/error.hpp"
 #include "stride/config/urdf.hpp"
+#include "stride/model/geometry.hpp"
 
 namespace stride::model {
 namespace {
-
-Eigen::Matrix3d skew(const Eigen::Vector3d& x) {
-  Eigen::Matrix3d s;
-  s << 0.0, -x.z(), x.y(), x.z(), 0.0, -x.x(), -x.y(), x.x(), 0.0;
-  return s;
-}
-
-Eigen::Matrix3d rpy_rotation(const config::Vec3& rpy) {
-  // URDF: fixed-axis roll about X, then pitch about Y, then yaw about Z.
-  return (Eigen::AngleAxisd(rpy[2], Eigen::Vector3d::UnitZ()) *
-          Eigen::AngleAxisd(rpy[1], Eigen::Vector3d::UnitY()) *
-          Eigen::AngleAxisd(rpy[0], Eigen::Vector3d::UnitX()))
-      .toRotationMatrix();
-}
-
-Eigen::Vector3d vec(const config::Vec3& x) { return {x[0], x[1], x[2]}; }
 
 // Where a URDF link sits: the movable body it is rigidly attached to, and its frame in that body.
 struct LinkPlacement {
@@ -100,7 +85,7 @@ Model build_model(const config::UrdfRobot& urdf) {
       progress = true;
       const LinkPlacement& p = parent->second;
       const Eigen::Matrix3d rotation = p.rotation * rpy_rotation(joint.origin.rpy);
-      const Eigen::Vector3d translation = p.rotation * vec(joint.origin.xyz) + p.translation;
+      const Eigen::Vector3d translation = p.rotation * to_vector(joint.origin.xyz) + p.translation;
       switch (joint.type) {
         case config::UrdfJointType::kFixed:
           placed[joint.child] = LinkPlacement{p.body, rotation, translation};
@@ -116,7 +101,7 @@ Model build_model(const config::UrdfRobot& urdf) {
           model.parent[body] = p.body;
           model.joint_rotation[body] = rotation;
           model.joint_translation[body] = translation;
-          model.axis[body] = vec(joint.axis).normalized();
+          model.axis[body] = to_vector(joint.axis).normalized();
           model.q_lower[index] = joint.lower;
           model.q_upper[index] = joint.upper;
           model.velocity_limit[index] = joint.velocity;
@@ -176,7 +161,7 @@ Model build_model(const config::UrdfRobot& urdf) {
     inertia << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
     const LinkPlacement& p = it->second;
     const Eigen::Matrix3d r = p.rotation * rpy_rotation(in.origin.rpy);
-    const Eigen::Vector3d com = p.rotation * vec(in.origin.xyz) + p.translation;
+    const Eigen::Vector3d com = p.rotation * to_vector(in.origin.xyz) + p.translation;
     model.inertia[p.body].add(in.mass, com, r * inertia * r.transpose());
     model.total_mass += in.mass;
   }

@@ -27,6 +27,8 @@ class Args {
   bool has(const std::string& name) const;  // given on the command line, or has a default
   bool flag_set(const std::string& name) const;
   std::string get(const std::string& name) const;
+  // Every value given for a repeatable option, in order.
+  std::vector<std::string> get_all(const std::string& name) const;
   // Typed getters: throw UsageError naming the option, the value and the allowed range.
   double get_double(const std::string& name, double min, double max) const;
   long get_int(const std::string& name, long min, long max) const;
@@ -44,6 +46,7 @@ class Args {
   std::string command_, summary_;
   std::vector<Spec> specs_;
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> all_values_;
   std::map<std::string, bool> flags_;
 };
 

@@ -5,5 +5,6 @@ namespace stride::app {
 
 int verb_check(int argc, char** argv);  // validate a board and calibration
 int verb_bench(int argc, char** argv);  // timing and latency figures
+int verb_run(int argc, char** argv);    // the main job on a target
 
 }  // namespace stride::app

@@ -1,0 +1,42 @@
+// The one hardware interface the control code runs against. A target (the robot's SocketCAN
+// drives, IMU and camera, or the ODE simulation with drives on CAN loopback buses) implements it;
+// the target is chosen once at start-up and the control code never asks which one it has.
+#pragma once
+
+#include <cstdint>
+
+#include "stride/can/transport.hpp"
+
+namespace stride::app {
+
+// One IMU reading in the IMU's own frame.
+struct ImuSample {
+  std::int64_t stamp_ns = 0;
+  double angular_velocity[3] = {0.0, 0.0, 0.0};  // rad/s
+  double specific_force[3] = {0.0, 0.0, 0.0};    // m/s^2 (accelerometer: a - g)
+};
+
+class Hardware {
+ public:
+  virtual ~Hardware() = default;
+
+  // The CAN buses, in the board's order (can0..can3). Real-time safe.
+  virtual int num_buses() const = 0;
+  virtual can::Transport& bus(int index) = 0;
+
+  // Latest IMU sample; false if none arrived since the last call. Real-time safe.
+  virtual bool read_imu(ImuSample* out) = 0;
+
+  // The target's clock, in ns: monotonic on the robot, simulated time in simulation.
+  virtual std::int64_t now_ns() = 0;
+
+  // Blocks until the next control period starts. On the robot: an absolute-time sleep. In
+  // simulation: the world advances by one period (lockstep), the drives act on the commands sent
+  // and answer on the buses. Returns the number of missed periods (0 in simulation).
+  virtual std::int64_t wait_next_tick() = 0;
+
+  // For reports only: a short name of the target ("sim", "robot").
+  virtual const char* target_name() const = 0;
+};
+
+}  // namespace stride::app

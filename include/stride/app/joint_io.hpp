@@ -1,0 +1,86 @@
+// The control code's view of the 12 drives: joint states decoded from the CAN replies of the four
+// buses (through each bus's schedule, so malformed, unknown, duplicate and stale frames never
+// become data), and MIT-mode commands encoded and sent once per tick. Joint values are in the
+// URDF's convention: q = sign * q_drive + zero_offset (board signs, calibration offsets). Every
+// frame in both directions goes to the candump-format log. Allocates only in its constructor.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "stride/app/hardware.hpp"
+#include "stride/can/bus_schedule.hpp"
+#include "stride/can/candump_log.hpp"
+#include "stride/can/protocol.hpp"
+#include "stride/config/board.hpp"
+#include "stride/config/calibration.hpp"
+#include "stride/core/robot.hpp"
+
+namespace stride::app {
+
+struct JointState {
+  std::array<double, core::kNumJoints> q{}, qd{}, tau{};
+  std::array<bool, core::kNumJoints> valid{};  // a reply has arrived at least once
+  bool all_valid() const;
+};
+
+// What to send to one joint, in the URDF's convention.
+struct JointCommand {
+  double q = 0.0, qd = 0.0, kp = 0.0, kd = 0.0, tau = 0.0;
+};
+
+struct CanCounters {
+  std::uint64_t frames_tx = 0, frames_rx = 0, tx_queue_full = 0;
+  std::uint64_t wrong_dlc = 0, unknown_id = 0, duplicate = 0, stale = 0, malformed = 0;
+  std::uint64_t bus_errors = 0, timeouts = 0, missed_replies = 0;
+  std::uint64_t clamped_fields = 0, nan_fields = 0;
+  std::uint64_t errors() const {
+    return wrong_dlc + unknown_id + duplicate + stale + malformed + bus_errors;
+  }
+};
+
+class JointIo {
+ public:
+  JointIo(const config::Board& board, const config::Calibration& calib, Hardware& hw,
+          can::CandumpWriter* log);
+
+  // Opens a tick on every bus, then reads and classifies every frame waiting on the buses.
+  void receive();
+  const JointState& state() const { return state_; }
+
+  // Sends one command to each drive (in the bus's polling order).
+  void send(const std::array<JointCommand, core::kNumJoints>& commands);
+  // Sends an enter-motor-mode (or exit) frame to every drive.
+  void send_special(can::CommandKind kind);
+
+  // A joint whose drive has missed reply_timeout_ticks commanded ticks (latched), or -1.
+  int first_faulted_joint() const;
+  CanCounters counters() const;
+  std::uint64_t tick() const { return tick_; }
+
+ private:
+  struct JointMap {
+    int bus = 0, drive = 0;  // bus index, drive index within the bus's schedule
+    std::uint8_t id = 0;
+    int sign = 1;
+    double offset = 0.0;
+  };
+  void send_frame(int bus, const can_frame& frame);
+
+  Hardware& hw_;
+  can::CandumpWriter* log_;
+  can::ProtocolRanges ranges_{};
+  std::array<JointMap, core::kNumJoints> joints_{};
+  std::vector<can::BusSchedule> schedules_;
+  std::vector<std::array<int, can::kMaxDrivesPerBus>> bus_joints_;  // joint per drive index
+  std::vector<std::string> bus_names_;
+  JointState state_;
+  std::uint64_t tick_ = 0;
+  std::uint64_t frames_tx_ = 0, frames_rx_ = 0;
+  can::EncodeStats encode_stats_;
+};
+
+can::ProtocolRanges protocol_ranges(const config::Board& board);
+
+}  // namespace stride::app

@@ -1,0 +1,34 @@
+// The robot target: the board's CAN interfaces as SocketCAN raw sockets and the control period
+// from the monotonic clock. Opening fails with a message naming the interface and the reason.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "stride/app/hardware.hpp"
+#include "stride/can/socketcan_transport.hpp"
+#include "stride/config/board.hpp"
+#include "stride/core/clock.hpp"
+
+namespace stride::app {
+
+class RobotHardware final : public Hardware {
+ public:
+  // Throws std::runtime_error when a bus cannot be opened.
+  explicit RobotHardware(const config::Board& board);
+
+  int num_buses() const override { return static_cast<int>(buses_.size()); }
+  can::Transport& bus(int index) override { return *buses_[index]; }
+  // No driver for the board's IMU yet: the stand behaviour does not need one, and the estimator
+  // refuses to start on this target until there is one.
+  bool read_imu(ImuSample*) override { return false; }
+  std::int64_t now_ns() override { return core::now_ns(); }
+  std::int64_t wait_next_tick() override { return timer_.wait_next(); }
+  const char* target_name() const override { return "robot"; }
+
+ private:
+  std::vector<std::unique_ptr<can::SocketCanTransport>> buses_;
+  core::PeriodicTimer timer_;
+};
+
+}  // namespace stride::app

@@ -1,0 +1,62 @@
+// The simulation target behind app::Hardware: the ODE world, the twelve simulated drives on four
+// CAN loopback buses and the simulated IMU, advanced in lockstep by wait_next_tick() (one control
+// period = several physics substeps). The control code sees only the buses, the IMU and the
+// clock; truth() is for reports and tests. Everything is allocated in the constructor.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+
+#include "stride/app/hardware.hpp"
+#include "stride/can/loopback_transport.hpp"
+#include "stride/config/board.hpp"
+#include "stride/config/calibration.hpp"
+#include "stride/sim/drives.hpp"
+#include "stride/sim/imu.hpp"
+#include "stride/sim/world.hpp"
+
+namespace stride::sim {
+
+class SimHardware final : public app::Hardware {
+ public:
+  // The seed feeds the drive fault model (seed) and the IMU noise (a value derived from it).
+  // Throws std::invalid_argument if the control period is not a whole number of physics steps.
+  SimHardware(const config::Board& board, const config::Calibration& calibration,
+              const SimParams& params, const DriveFaults& faults, std::uint64_t seed);
+  ~SimHardware() override;
+
+  int num_buses() const override { return num_buses_; }
+  can::Transport& bus(int index) override { return buses_[index]->controller_end(); }
+  bool read_imu(app::ImuSample* out) override;
+  std::int64_t now_ns() override { return tick_ * period_ns_; }
+  // One control period: drives take the commands sent, physics substeps with the drives'
+  // torques, drives reply (bus clocks at the period's end), one IMU sample. Returns 0.
+  std::int64_t wait_next_tick() override;
+  const char* target_name() const override { return "sim"; }
+
+  const World& truth() const { return *world_; }
+  const Drives& drives() const { return *drives_; }
+  // The loopback bus itself (both ends), e.g. for a test that injects frames.
+  can::LoopbackBus& loopback(int index) { return *buses_[index]; }
+  int substeps_per_tick() const { return substeps_; }
+  std::int64_t period_ns() const { return period_ns_; }
+
+ private:
+  static constexpr int kMaxBuses = 8;
+
+  model::Model model_;
+  std::array<std::unique_ptr<can::LoopbackBus>, kMaxBuses> buses_;
+  int num_buses_ = 0;
+  std::unique_ptr<World> world_;
+  std::unique_ptr<Drives> drives_;
+  std::unique_ptr<Imu> imu_;
+  app::ImuSample imu_sample_;
+  bool imu_fresh_ = false;
+  std::int64_t tick_ = 0;
+  std::int64_t period_ns_ = 0;
+  int substeps_ = 0;
+  double period_s_ = 0.0;
+};
+
+}  // namespace stride::sim

@@ -1,0 +1,58 @@
+// Simulated IMU from the ODE ground truth. See include/stride/sim/imu.hpp.
+#include "stride/sim/imu.hpp"
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "stride/sim/world.hpp"
+
+namespace stride::sim {
+
+Imu::Imu(const config::ImuConfig& noise, const config::Pose& imu_in_base, std::uint64_t seed)
+    : noise_(noise), rng_(seed) {
+  lever_ = Eigen::Vector3d(imu_in_base.xyz[0], imu_in_base.xyz[1], imu_in_base.xyz[2]);
+  rotation_ = (Eigen::AngleAxisd(imu_in_base.rpy[2], Eigen::Vector3d::UnitZ()) *
+               Eigen::AngleAxisd(imu_in_base.rpy[1], Eigen::Vector3d::UnitY()) *
+               Eigen::AngleAxisd(imu_in_base.rpy[0], Eigen::Vector3d::UnitX()))
+                  .toRotationMatrix();
+}
+
+Eigen::Vector3d Imu::imu_velocity_world(const World& world) const {
+  return world.base_linear_velocity_world() +
+         world.base_angular_velocity_world().cross(world.base_rotation() * lever_);
+}
+
+Eigen::Vector3d Imu::gaussian3() {
+  const double x = normal_(rng_), y = normal_(rng_), z = normal_(rng_);
+  return {x, y, z};
+}
+
+void Imu::reset(const World& world) { last_velocity_ = imu_velocity_world(world); }
+
+app::ImuSample Imu::sample(const World& world, double dt_s, std::int64_t stamp_ns) {
+  const Eigen::Vector3d v = imu_velocity_world(world);
+  const Eigen::Vector3d a = (v - last_velocity_) / dt_s;
+  last_velocity_ = v;
+  // World -> IMU axes.
+  const Eigen::Matrix3d r = (world.base_rotation() * rotation_).transpose();
+  const Eigen::Vector3d f = r * (a - world.model().gravity);
+  const Eigen::Vector3d w = r * world.base_angular_velocity_world();
+
+  // Discrete-time noise from the continuous densities: white sigma = density / sqrt(dt), bias
+  // step sigma = random walk * sqrt(dt).
+  const double sdt = std::sqrt(dt_s);
+  gyro_bias_ += noise_.gyro_bias_random_walk * sdt * gaussian3();
+  accel_bias_ += noise_.accel_bias_random_walk * sdt * gaussian3();
+  const Eigen::Vector3d gyro = w + gyro_bias_ + (noise_.gyro_noise_density / sdt) * gaussian3();
+  const Eigen::Vector3d acc = f + accel_bias_ + (noise_.accel_noise_density / sdt) * gaussian3();
+
+  app::ImuSample s;
+  s.stamp_ns = stamp_ns;
+  for (int i = 0; i < 3; ++i) {
+    s.angular_velocity[i] = gyro[i];
+    s.specific_force[i] = acc[i];
+  }
+  return s;
+}
+
+}  // namespace stride::sim

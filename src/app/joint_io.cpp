@@ -1,0 +1,152 @@
+#include "stride/app/joint_io.hpp"
+
+#include <stdexcept>
+
+namespace stride::app {
+
+bool JointState::all_valid() const {
+  for (bool v : valid) {
+    if (!v) return false;
+  }
+  return true;
+}
+
+can::ProtocolRanges protocol_ranges(const config::Board& board) {
+  const config::DriveProtocol& p = board.protocol;
+  return can::ProtocolRanges{p.position_rad.min,   p.position_rad.max, p.velocity_rad_s.min,
+                             p.velocity_rad_s.max, p.kp.min,           p.kp.max,
+                             p.kd.min,             p.kd.max,           p.torque_nm.min,
+                             p.torque_nm.max};
+}
+
+JointIo::JointIo(const config::Board& board, const config::Calibration& calib, Hardware& hw,
+                 can::CandumpWriter* log)
+    : hw_(hw), log_(log), ranges_(protocol_ranges(board)) {
+  if (hw.num_buses() != static_cast<int>(board.buses.size())) {
+    throw std::runtime_error("hardware has " + std::to_string(hw.num_buses()) +
+                             " CAN buses, board " + board.file.string() + " names " +
+                             std::to_string(board.buses.size()));
+  }
+  schedules_.reserve(board.buses.size());
+  for (std::size_t b = 0; b < board.buses.size(); ++b) {
+    can::BusScheduleConfig cfg;
+    cfg.reply_timeout_ticks = board.protocol.reply_timeout_ticks;
+    std::array<int, can::kMaxDrivesPerBus> joints{};
+    joints.fill(-1);
+    for (int j : board.buses[b].joints) {
+      if (cfg.num_drives >= can::kMaxDrivesPerBus) {
+        throw std::runtime_error(board.file.string() + ": bus " + board.buses[b].interface +
+                                 " has more than 3 drives");
+      }
+      joints[cfg.num_drives] = j;
+      joints_[j] = JointMap{static_cast<int>(b), cfg.num_drives,
+                            static_cast<std::uint8_t>(board.joints[j].drive_id),
+                            board.joints[j].sign, calib.joint_zero_offsets_rad[j]};
+      cfg.drives[cfg.num_drives++] = can::DriveConfig{joints_[j].id, ranges_};
+    }
+    if (const char* why = can::validate(cfg)) {
+      throw std::runtime_error(board.file.string() + ": bus " + board.buses[b].interface + ": " +
+                               why);
+    }
+    schedules_.emplace_back(cfg);
+    bus_joints_.push_back(joints);
+    bus_names_.push_back(board.buses[b].interface);
+  }
+}
+
+void JointIo::receive() {
+  ++tick_;
+  for (auto& s : schedules_) s.begin_tick();
+  can_frame frames[16];
+  std::int64_t stamps[16];
+  for (std::size_t b = 0; b < schedules_.size(); ++b) {
+    can::Transport& bus = hw_.bus(static_cast<int>(b));
+    for (;;) {
+      const int n = bus.receive(frames, stamps, 16);
+      for (int k = 0; k < n; ++k) {
+        ++frames_rx_;
+        if (log_) log_->append(frames[k], stamps[k], bus_names_[b]);
+        if (schedules_[b].on_frame(frames[k], stamps[k]) != can::FrameClass::kValid) continue;
+        const int drive = schedules_[b].index_of(frames[k].data[0]);
+        const int j = bus_joints_[b][drive];
+        const can::MotorReply& r = schedules_[b].latest(drive).reply;
+        const JointMap& m = joints_[j];
+        state_.q[j] = m.sign * r.position + m.offset;
+        state_.qd[j] = m.sign * r.velocity;
+        state_.tau[j] = m.sign * r.torque;
+        state_.valid[j] = true;
+      }
+      if (n < 16) break;
+    }
+  }
+}
+
+void JointIo::send_frame(int bus, const can_frame& frame) {
+  if (hw_.bus(bus).send(frame)) {
+    ++frames_tx_;
+    schedules_[bus].on_command_sent(static_cast<std::uint8_t>(frame.can_id & CAN_SFF_MASK));
+    if (log_) log_->append(frame, hw_.now_ns(), bus_names_[bus]);
+  }
+}
+
+void JointIo::send(const std::array<JointCommand, core::kNumJoints>& commands) {
+  for (std::size_t b = 0; b < schedules_.size(); ++b) {
+    for (int d = 0; d < schedules_[b].num_drives(); ++d) {
+      const int j = bus_joints_[b][d];
+      const JointMap& m = joints_[j];
+      const JointCommand& c = commands[j];
+      can::MotorCommand mc;
+      mc.position = m.sign * (c.q - m.offset);
+      mc.velocity = m.sign * c.qd;
+      mc.kp = c.kp;
+      mc.kd = c.kd;
+      mc.torque = m.sign * c.tau;
+      can_frame frame;
+      encode_stats_.add(can::encode_command(ranges_, m.id, mc, &frame));
+      send_frame(static_cast<int>(b), frame);
+    }
+  }
+}
+
+void JointIo::send_special(can::CommandKind kind) {
+  for (std::size_t b = 0; b < schedules_.size(); ++b) {
+    for (int d = 0; d < schedules_[b].num_drives(); ++d) {
+      can_frame frame;
+      can::make_special_frame(schedules_[b].drive_id(d), kind, &frame);
+      send_frame(static_cast<int>(b), frame);
+    }
+  }
+}
+
+int JointIo::first_faulted_joint() const {
+  for (std::size_t b = 0; b < schedules_.size(); ++b) {
+    for (int d = 0; d < schedules_[b].num_drives(); ++d) {
+      if (schedules_[b].faulted(d)) return bus_joints_[b][d];
+    }
+  }
+  return -1;
+}
+
+CanCounters JointIo::counters() const {
+  CanCounters c;
+  c.frames_tx = frames_tx_;
+  c.frames_rx = frames_rx_;
+  for (std::size_t b = 0; b < schedules_.size(); ++b) {
+    const can::BusScheduleStats& s = schedules_[b].stats();
+    c.wrong_dlc += s.wrong_dlc;
+    c.unknown_id += s.unknown_id;
+    c.duplicate += s.duplicate;
+    c.stale += s.stale;
+    c.malformed += s.malformed;
+    c.timeouts += s.timeouts;
+    c.missed_replies += s.missed_replies;
+    const can::TransportStats t = hw_.bus(static_cast<int>(b)).stats();
+    c.tx_queue_full += t.tx_queue_full;
+    c.bus_errors += t.bus_off + t.error_passive + t.controller_problems + t.other_errors;
+  }
+  c.clamped_fields = encode_stats_.clamped_fields;
+  c.nan_fields = encode_stats_.nan_fields;
+  return c;
+}
+
+}  // namespace stride::app

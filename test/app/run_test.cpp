@@ -1,0 +1,151 @@
+// build/stride itself, run as a user runs it: the verbs' exit codes and messages, and the stand
+// scenario end to end on the simulation target (CAN loopback, ODE), judged by its JSON report.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+
+namespace {
+
+struct Output {
+  int exit_code = -1;
+  std::string out;
+};
+
+Output run_stride(const std::string& args) {
+  const std::string cmd = std::string(STRIDE_BINARY) + " " + args + " 2>&1";
+  Output o;
+  std::FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return o;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) o.out.append(buf, n);
+  const int status = ::pclose(p);
+  o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return o;
+}
+
+// The value text of "key": value in a flat scan of the JSON (first occurrence).
+std::string json_value(const std::string& json, const std::string& key) {
+  std::smatch m;
+  const std::regex re("\"" + key + "\": (\"[^\"]*\"|[^,}\\]]+)");
+  if (!std::regex_search(json, m, re)) return "";
+  std::string v = m[1];
+  if (!v.empty() && v.front() == '"') v = v.substr(1, v.size() - 2);
+  return v;
+}
+double json_number(const std::string& json, const std::string& key) {
+  const std::string v = json_value(json, key);
+  return v.empty() || v == "null" ? std::nan("") : std::stod(v);
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string log_root() {
+  const auto dir = std::filesystem::temp_directory_path() / "stride_run_test";
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
+
+TEST(CheckVerbTest, AcceptsTheShippedBoard) {
+  const Output o = run_stride("check --board boards/anymal_c --calib calib/anymal_c_sim");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_NE(o.out.find("30.229 kg"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("can3"), std::string::npos) << o.out;
+}
+
+TEST(CheckVerbTest, RejectsABadBoardNamingFileKeyAndValue) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "stride_check_bad_board";
+  fs::remove_all(dir);
+  fs::copy("boards/anymal_c", dir);
+  std::string yaml = read_file((dir / "board.yaml").string());
+  const auto at = yaml.find("control_rate_hz: 400");
+  ASSERT_NE(at, std::string::npos);
+  yaml.replace(at, 20, "control_rate_hz: 40000");
+  std::ofstream((dir / "board.yaml").string()) << yaml;
+  const Output o = run_stride("check --board " + dir.string());
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.out.find("board.yaml"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("control_rate_hz"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("40000"), std::string::npos) << o.out;
+}
+
+TEST(CliTest, EveryVerbHasHelpAndBadOptionsExitTwo) {
+  for (const char* verb : {"run", "check", "bench"}) {
+    const Output help = run_stride(std::string(verb) + " --help");
+    EXPECT_EQ(help.exit_code, 0) << verb;
+    EXPECT_NE(help.out.find("usage: stride"), std::string::npos) << verb;
+    const Output bad = run_stride(std::string(verb) + " --no-such-option");
+    EXPECT_EQ(bad.exit_code, 2) << verb;
+    EXPECT_NE(bad.out.find("--no-such-option"), std::string::npos) << bad.out;
+  }
+  const Output fault = run_stride("run --fault drive-silent:XX_KFE@6");
+  EXPECT_EQ(fault.exit_code, 2);
+  EXPECT_NE(fault.out.find("unknown joint 'XX_KFE'"), std::string::npos) << fault.out;
+}
+
+TEST(StandScenarioTest, StandsUpAndHoldsWithoutAllocating) {
+  const Output o = run_stride("run --scenario stand --duration 12 --seed 3 --json --log-root " + log_root());
+  ASSERT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "success"), "true");
+  EXPECT_EQ(json_value(o.out, "fell"), "false");
+  EXPECT_EQ(json_value(o.out, "final_state"), "STAND");
+  EXPECT_LT(std::abs(json_number(o.out, "base_height_error_m")), 0.02) << o.out;
+  EXPECT_EQ(json_value(o.out, "heap_allocs_in_loop"), "0");
+  EXPECT_EQ(json_value(o.out, "alloc_hooks_linked"), "true");
+  EXPECT_EQ(json_value(o.out, "timeouts"), "0");
+  EXPECT_LE(json_number(o.out, "joint_limit_excess_rad"), 0.0) << "standing stays inside the board's limits";
+  const std::string dir = json_value(o.out, "log_dir");
+  ASSERT_TRUE(std::filesystem::exists(dir + "/can.log")) << dir;
+  ASSERT_TRUE(std::filesystem::exists(dir + "/run.csv"));
+  // candump format: (seconds.micro) ifname ID#DATA
+  const std::string can = read_file(dir + "/can.log");
+  EXPECT_TRUE(std::regex_search(can, std::regex(R"(^\(\d{10}\.\d{6}\) can0 [0-9A-F]{3}#[0-9A-F]{16}\n)")))
+      << can.substr(0, 200);
+}
+
+TEST(StandScenarioTest, SilentDriveIsDetectedWithinThreeTicksAndDamps) {
+  const Output o = run_stride("run --scenario stand --duration 9 --json --fault drive-silent:LF_KFE@6 --log-root " + log_root());
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "final_state"), "DAMP");
+  EXPECT_EQ(json_value(o.out, "kind"), "drive_timeout");
+  EXPECT_EQ(json_value(o.out, "joint"), "LF_KFE");
+  EXPECT_EQ(json_value(o.out, "bus"), "can0");
+  const double delay = json_number(o.out, "detection_delay_ticks");
+  EXPECT_GE(delay, 0.0);
+  EXPECT_LE(delay, 3.0) << o.out;
+  EXPECT_LE(json_number(o.out, "joint_stop_excess_rad"), 0.01) << o.out;
+  EXPECT_EQ(json_value(o.out, "heap_allocs_in_loop"), "0");
+}
+
+TEST(StandScenarioTest, GarbageFramesAreCountedAndChangeNothing) {
+  const Output o = run_stride("run --scenario stand --duration 8 --json --fault garbage-frames --log-root " + log_root());
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "final_state"), "STAND");
+  EXPECT_GT(json_number(o.out, "errors"), 0.0) << o.out;
+  EXPECT_LT(std::abs(json_number(o.out, "base_height_error_m")), 0.02);
+}
+
+TEST(StandScenarioTest, SameSeedGivesByteIdenticalLogs) {
+  const Output a = run_stride("run --duration 3 --seed 11 --json --log-root " + log_root());
+  const Output b = run_stride("run --duration 3 --seed 11 --json --log-root " + log_root());
+  const std::string da = json_value(a.out, "log_dir"), db = json_value(b.out, "log_dir");
+  ASSERT_NE(da, db) << "each run gets its own directory";
+  EXPECT_EQ(read_file(da + "/run.csv"), read_file(db + "/run.csv"));
+  EXPECT_EQ(read_file(da + "/can.log"), read_file(db + "/can.log"));
+  EXPECT_FALSE(read_file(da + "/can.log").empty());
+}
+
+}  // namespace
