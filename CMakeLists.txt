@@ -25,6 +25,7 @@ find_package(tinyxml2 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 
@@ -39,6 +40,10 @@ function(stride_module name)
   foreach(ex ${ARG_EXCLUDE})
     list(REMOVE_ITEM srcs ${CMAKE_SOURCE_DIR}/src/${name}/${ex})
   endforeach()
+  if(NOT srcs)
+    message(STATUS "stride: module ${name} has no sources yet; not built")
+    return()
+  endif()
   add_library(stride_${name} STATIC ${srcs})
   target_include_directories(stride_${name} PUBLIC ${CMAKE_SOURCE_DIR}/include)
   target_link_libraries(stride_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
@@ -48,6 +53,9 @@ stride_module(core DEPS Threads::Threads EXCLUDE alloc_hooks.cpp)
 stride_module(config DEPS stride_core PRIVATE_DEPS yaml-cpp tinyxml2::tinyxml2)
 stride_module(model DEPS stride_config Eigen3::Eigen)
 stride_module(can DEPS stride_core)
+stride_module(terrain DEPS stride_core Eigen3::Eigen)
+stride_module(nlp DEPS stride_terrain stride_model stride_core PRIVATE_DEPS PkgConfig::IPOPT)
+stride_module(wbc DEPS stride_model stride_core PRIVATE_DEPS PkgConfig::IPOPT)
 # The ODE simulation target lives in sim/ (one more board, as flight firmware has it), headers in
 # include/stride/sim/. Same URDF, same CAN frames on loopback buses.
 file(GLOB sim_srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/sim/*.cpp)
@@ -55,7 +63,7 @@ add_library(stride_sim STATIC ${sim_srcs})
 target_include_directories(stride_sim PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(stride_sim PUBLIC stride_model stride_config stride_can stride_core PRIVATE PkgConfig::ODE)
 
-stride_module(app DEPS stride_sim stride_model stride_config stride_can stride_core)
+stride_module(app DEPS stride_nlp stride_wbc stride_sim stride_model stride_config stride_can stride_core)
 
 # Allocation counting replaces global operator new/delete and interposes malloc, so it lives in an
 # object library linked only where counting is wanted: the executable (run reports) and the tests.

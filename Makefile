@@ -4,7 +4,7 @@ BUILD ?= build
 JOBS ?= 2
 # Debian packages the build needs; `make deps` installs those that are missing.
 DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev \
-                libgtest-dev libgmock-dev libbenchmark-dev libode-dev gnuplot-nox
+                libgtest-dev libgmock-dev libbenchmark-dev libode-dev gnuplot-nox coinor-libipopt-dev
 
 .PHONY: all deps configure build test run bench check clean format
 

@@ -1,9 +1,14 @@
 // Simulated MIT-mode drives on the loopback buses. See include/stride/sim/drives.hpp.
 #include "stride/sim/drives.hpp"
 
+#include "stride/app/protocol_ranges.hpp"
+
+#include <linux/can/error.h>
+
 #include <algorithm>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 namespace stride::sim {
 namespace {
@@ -14,36 +19,67 @@ double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11)
 
 }  // namespace
 
-can::ProtocolRanges protocol_ranges(const config::Board& board) {
-  const config::DriveProtocol& p = board.protocol;
-  return can::ProtocolRanges{p.position_rad.min,
-                             p.position_rad.max,
-                             p.velocity_rad_s.min,
-                             p.velocity_rad_s.max,
-                             p.kp.min,
-                             p.kp.max,
-                             p.kd.min,
-                             p.kd.max,
-                             p.torque_nm.min,
-                             p.torque_nm.max};
-}
-
 Drives::Drives(const config::Board& board, const config::Calibration& calibration,
                const DriveFaults& faults, std::uint64_t seed, can::LoopbackBus* const* buses)
-    : ranges_(protocol_ranges(board)), faults_(faults), rng_(seed) {
+    : ranges_(app::protocol_ranges(board.protocol)),
+      reply_can_id_(board.protocol.reply_can_id),
+      faults_(faults),
+      rng_(seed) {
   num_buses_ = static_cast<int>(board.buses.size());
-  if (num_buses_ > kMaxBuses) throw std::invalid_argument("sim: too many CAN buses");
+  if (num_buses_ > kMaxBuses) {
+    throw std::invalid_argument(
+        "sim: board " + board.file.string() + " has " + std::to_string(num_buses_) +
+        " CAN buses; the simulated drives support at most " + std::to_string(kMaxBuses));
+  }
   if (faults_.reply_delay_ticks < 0 || faults_.reply_delay_ticks > 8) {
-    throw std::invalid_argument("sim: reply_delay_ticks must be 0..8");
+    throw std::invalid_argument("sim: DriveFaults.reply_delay_ticks is " +
+                                std::to_string(faults_.reply_delay_ticks) + "; allowed 0..8");
+  }
+  if (!(faults_.reply_drop_rate >= 0.0 && faults_.reply_drop_rate <= 1.0)) {
+    throw std::invalid_argument("sim: DriveFaults.reply_drop_rate is " +
+                                std::to_string(faults_.reply_drop_rate) + "; allowed [0, 1]");
+  }
+  if (faults_.garbage_frames && faults_.garbage_period_ticks < 1) {
+    throw std::invalid_argument("sim: DriveFaults.garbage_period_ticks is " +
+                                std::to_string(faults_.garbage_period_ticks) +
+                                "; allowed >= 1 when garbage_frames is on");
+  }
+  if (reply_can_id_ > CAN_SFF_MASK) {
+    throw std::invalid_argument("sim: drive_protocol.reply_can_id is " +
+                                std::to_string(reply_can_id_) + " in " + board.file.string() +
+                                "; allowed 0..2047 (0x7FF)");
   }
   for (int b = 0; b < num_buses_; ++b) buses_[b] = buses[b];
   for (int j = 0; j < core::kNumJoints; ++j) {
     const config::JointConfig& jc = board.joints[j];
+    const std::string joint(core::kJointNames[j]);
+    if (jc.bus < 0 || jc.bus >= num_buses_) {
+      throw std::invalid_argument("sim: joint " + joint + " is on bus " + std::to_string(jc.bus) +
+                                  "; allowed 0.." + std::to_string(num_buses_ - 1));
+    }
+    if (jc.drive_id < 1 || jc.drive_id > 255) {
+      throw std::invalid_argument("sim: joint " + joint + " has drive ID " +
+                                  std::to_string(jc.drive_id) +
+                                  "; allowed 1..255 (replies carry it in one byte)");
+    }
     sign_[j] = jc.sign;
     offset_[j] = calibration.joint_zero_offsets_rad[j];
     torque_limit_[j] = jc.torque_limit_nm;
     drive_id_[j] = jc.drive_id;
     bus_of_[j] = jc.bus;
+  }
+  // For the unknown-ID garbage: the largest ID (of 1..255) that no drive on the bus has.
+  for (int b = 0; b < num_buses_; ++b) {
+    for (std::uint32_t id = 255; id >= 1; --id) {
+      bool used = false;
+      for (int j = 0; j < core::kNumJoints; ++j) {
+        if (bus_of_[j] == b && drive_id_[j] == id) used = true;
+      }
+      if (!used) {
+        unknown_drive_id_[b] = static_cast<std::uint8_t>(id);
+        break;
+      }
+    }
   }
 }
 
@@ -153,39 +189,59 @@ void Drives::send_replies(const model::JointVector& q_urdf, const model::JointVe
         continue;
       }
       can_frame f;
-      can::encode_reply(ranges_, kReplyCanId, reply, &f);
+      can::encode_reply(ranges_, reply_can_id_, reply, &f);
       push_pending(f, bus_of_[j]);
       ++st.replies;
     }
   }
+  replied_this_tick_.fill(false);
   while (pending_size_ > 0 && pending_[pending_head_].release_tick <= tick_) {
     const Pending& p = pending_[pending_head_];
     buses_[p.bus]->drive_end().send(p.frame);
     last_reply_[p.bus] = p.frame;
-    has_last_reply_[p.bus] = true;
+    replied_this_tick_[p.bus] = true;
     if (++pending_head_ == kMaxPending) pending_head_ = 0;
     --pending_size_;
   }
-  if (faults_.garbage_frames && faults_.garbage_period_ticks > 0 &&
-      tick_ % static_cast<std::uint64_t>(faults_.garbage_period_ticks) ==
-          static_cast<std::uint64_t>(faults_.garbage_period_ticks - 1)) {
+  if (faults_.garbage_frames && tick_ % static_cast<std::uint64_t>(faults_.garbage_period_ticks) ==
+                                    static_cast<std::uint64_t>(faults_.garbage_period_ticks - 1)) {
     for (int b = 0; b < num_buses_; ++b) {
-      if (!has_last_reply_[b]) continue;
+      // Only after a reply of this tick, so that the duplicate is one (an older reply repeated
+      // would be a late reply, not garbage).
+      if (!replied_this_tick_[b]) continue;
       can_frame f = last_reply_[b];
       switch (garbage_kind_) {
         case 0:
           f.can_dlc = 4;  // wrong DLC
           break;
         case 1:
-          f.data[0] = 0x7F;  // no drive has this ID
+          f.data[0] = unknown_drive_id_[b];  // no drive on this bus has this ID
+          break;
+        case 2:
+          break;  // an exact duplicate of the last reply, after it
+        case 3:
+          // A controller error frame (RX error warning), as the kernel sends it: the transport
+          // counts it and never hands it out as data.
+          std::memset(&f, 0, sizeof f);
+          f.can_id = CAN_ERR_FLAG | CAN_ERR_CRTL;
+          f.can_dlc = CAN_ERR_DLC;
+          f.data[1] = CAN_ERR_CRTL_RX_WARNING;
+          break;
+        case 4:
+          f.can_id = reply_can_id_ | CAN_RTR_FLAG;  // a remote frame on the reply ID
+          break;
+        case 5:
+          f.can_id = reply_can_id_ | CAN_EFF_FLAG;  // an extended ID whose low bits alias it
           break;
         default:
-          break;  // an exact duplicate of the last reply
+          // Another node's standard frame: a foreign ID, data[0] still the real drive's ID.
+          f.can_id = reply_can_id_ ^ 0x400u;
+          break;
       }
       buses_[b]->drive_end().send(f);
       ++stats_.garbage_sent;
     }
-    garbage_kind_ = (garbage_kind_ + 1) % 3;
+    garbage_kind_ = (garbage_kind_ + 1) % kGarbageKinds;
   }
   ++tick_;
 }

@@ -3,6 +3,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <numbers>
 
 #include "stride/sim/world.hpp"
 
@@ -22,8 +23,23 @@ Eigen::Vector3d Imu::imu_velocity_world(const World& world) const {
          world.base_angular_velocity_world().cross(world.base_rotation() * lever_);
 }
 
+double Imu::gaussian() {
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  // Two uniforms from the top 53 bits of each draw; u1 in (0, 1] so that log(u1) is finite.
+  const double u1 = (static_cast<double>(rng_() >> 11) + 1.0) * 0x1.0p-53;
+  const double u2 = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
+  const double r = std::sqrt(-2.0 * std::log(u1));
+  const double theta = 2.0 * std::numbers::pi * u2;
+  spare_ = r * std::sin(theta);
+  has_spare_ = true;
+  return r * std::cos(theta);
+}
+
 Eigen::Vector3d Imu::gaussian3() {
-  const double x = normal_(rng_), y = normal_(rng_), z = normal_(rng_);
+  const double x = gaussian(), y = gaussian(), z = gaussian();
   return {x, y, z};
 }
 

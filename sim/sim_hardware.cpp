@@ -2,22 +2,50 @@
 // include/stride/sim/sim_hardware.hpp.
 #include "stride/sim/sim_hardware.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace stride::sim {
+namespace {
+
+// Shortest round-trip text of a number, for error messages: 0.0007 rather than 7e-04, unless the
+// plain form does not fit.
+std::string number_text(double x) {
+  char buf[64];
+  auto r = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::fixed);
+  if (r.ec != std::errc()) r = std::to_chars(buf, buf + sizeof buf, x);
+  return std::string(buf, r.ptr);
+}
+
+}  // namespace
 
 SimHardware::SimHardware(const config::Board& board, const config::Calibration& calibration,
                          const SimParams& params, const DriveFaults& faults, std::uint64_t seed)
     : model_(model::build_model(board.urdf)) {
   num_buses_ = static_cast<int>(board.buses.size());
-  if (num_buses_ > kMaxBuses) throw std::invalid_argument("sim: too many CAN buses");
-  if (board.control_rate_hz <= 0.0) throw std::invalid_argument("sim: control rate must be > 0");
+  if (num_buses_ > kMaxBuses) {
+    throw std::invalid_argument("sim: board " + board.file.string() + " has " +
+                                std::to_string(num_buses_) + " CAN buses; allowed at most " +
+                                std::to_string(kMaxBuses));
+  }
+  if (!(board.control_rate_hz > 0.0)) {
+    throw std::invalid_argument("sim: control_rate_hz is " + number_text(board.control_rate_hz) +
+                                " in " + board.file.string() + "; must be > 0");
+  }
+  if (!(params.step_s > 0.0)) {
+    throw std::invalid_argument("sim: SimParams.step_s is " + number_text(params.step_s) +
+                                " s; must be > 0");
+  }
   period_s_ = 1.0 / board.control_rate_hz;
   const double steps = period_s_ / params.step_s;
   substeps_ = static_cast<int>(std::lround(steps));
   if (substeps_ < 1 || std::abs(steps - substeps_) > 1e-9) {
-    throw std::invalid_argument("sim: the control period must be a whole number of physics steps");
+    throw std::invalid_argument(
+        "sim: the control period " + number_text(period_s_) + " s (" +
+        number_text(board.control_rate_hz) + " Hz) is not a whole multiple of the physics step " +
+        number_text(params.step_s) + " s (ratio " + number_text(steps) + ")");
   }
   period_ns_ = std::llround(period_s_ * 1e9);
 
@@ -30,9 +58,7 @@ SimHardware::SimHardware(const config::Board& board, const config::Calibration& 
   if (params.initial == InitialState::kLying) {
     world_->settle_lying();
   } else {
-    model::JointVector stance;
-    for (int j = 0; j < model::kNj; ++j) stance[j] = board.joints[j].nominal_stance_rad;
-    model::ConfigVector q = model::standing_configuration(model_, stance);
+    model::ConfigVector q = model::nominal_standing_configuration(model_, board);
     // standing_configuration already rests the foot spheres on z = 0; drop from a little above.
     q[2] += params.standing_drop_m;
     world_->set_state(q, model::TangentVector::Zero());
@@ -51,18 +77,32 @@ bool SimHardware::read_imu(app::ImuSample* out) {
   return true;
 }
 
+void SimHardware::schedule_push(double t_start, const Eigen::Vector3d& force_world,
+                               double duration) {
+  push_start_s_ = t_start;
+  push_end_s_ = t_start + duration;
+  push_force_ = force_world;
+}
+
 std::int64_t SimHardware::wait_next_tick() {
   World& w = *world_;
   drives_->consume_commands(w.time_s());
+  // The drives answer right away (about 0.2 ms after the commands) with the joint state of this
+  // instant; the controller reads those replies at its next tick.
+  for (int b = 0; b < num_buses_; ++b) buses_[b]->set_time_ns(now_ns() + kReplyLatencyNs);
+  drives_->send_replies(w.joint_positions(), w.joint_velocities(),
+                        w.time_s() + static_cast<double>(kReplyLatencyNs) * 1e-9);
   model::JointVector tau;
   for (int k = 0; k < substeps_; ++k) {
     drives_->compute_torques(w.joint_positions(), w.joint_velocities(), w.time_s(), &tau);
     w.apply_joint_torques(tau);
+    const bool pushing = w.time_s() >= push_start_s_ && w.time_s() < push_end_s_;
+    w.apply_base_force(pushing ? push_force_ : Eigen::Vector3d::Zero());
     w.step();
   }
   ++tick_;
+  // The controller's next commands leave at the new tick's time.
   for (int b = 0; b < num_buses_; ++b) buses_[b]->set_time_ns(now_ns());
-  drives_->send_replies(w.joint_positions(), w.joint_velocities(), w.time_s());
   imu_sample_ = imu_->sample(w, period_s_, now_ns());
   imu_fresh_ = true;
   return 0;

@@ -9,6 +9,8 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdarg>
+#include <cstdio>
 #include <map>
 #include <mutex>
 #include <stdexcept>
@@ -57,6 +59,51 @@ void init_ode_once() {
   dAllocateODEDataForThread(dAllocateMaskAll);
 }
 
+// ODE's non-fatal messages (dMessage) go through one process-wide handler with no user data. While
+// any World exists it is this one: an LCP message ("LCP internal error, s <= 0", which the many
+// resting contacts of the lying settle produce routinely and the solver recovers from) is counted
+// on the World stepping on this thread instead of printed; any other message is still printed.
+// Errors and debug messages (dError, dDebug: real failures) keep ODE's printing handlers.
+thread_local int* t_lcp_counter = nullptr;  // the stepping World's count, or null (muted)
+std::mutex g_handler_mutex;
+int g_worlds = 0;
+dMessageFunction* g_previous_handler = nullptr;
+
+void message_handler(int num, const char* msg, va_list ap) {
+  if (num == d_ERR_LCP) {
+    if (t_lcp_counter) ++*t_lcp_counter;
+    return;
+  }
+  std::fprintf(stderr, "ODE Message %d: ", num);
+  std::vfprintf(stderr, msg, ap);
+  std::fputc('\n', stderr);
+}
+
+void acquire_message_handler() {
+  const std::lock_guard<std::mutex> lock(g_handler_mutex);
+  if (g_worlds++ == 0) {
+    g_previous_handler = dGetMessageHandler();
+    dSetMessageHandler(message_handler);
+  }
+}
+
+void release_message_handler() {
+  const std::lock_guard<std::mutex> lock(g_handler_mutex);
+  if (--g_worlds == 0) dSetMessageHandler(g_previous_handler);
+}
+
+// Routes LCP messages on this thread to `counter` (null: drop them) for one scope.
+class LcpCounterScope {
+ public:
+  explicit LcpCounterScope(int* counter) : previous_(t_lcp_counter) { t_lcp_counter = counter; }
+  ~LcpCounterScope() { t_lcp_counter = previous_; }
+  LcpCounterScope(const LcpCounterScope&) = delete;
+  LcpCounterScope& operator=(const LcpCounterScope&) = delete;
+
+ private:
+  int* previous_;
+};
+
 }  // namespace
 
 model::JointVector lying_joint_angles() {
@@ -91,6 +138,7 @@ struct World::Impl {
   std::array<dJointFeedback, kMaxContacts> feedback{};
   std::array<int, kMaxContacts> contact_foot{};
   dSurfaceParameters surface{};
+  bool handler_acquired = false;
 
   ~Impl() {
     for (auto& g : robot_geoms) dGeomDestroy(g.geom);
@@ -99,13 +147,32 @@ struct World::Impl {
     if (probe) dGeomDestroy(probe);
     if (contact_group) dJointGroupDestroy(contact_group);
     if (world) dWorldDestroy(world);  // destroys bodies and joints
+    if (handler_acquired) release_message_handler();
   }
 };
 
 World::World(const config::UrdfRobot& urdf, const model::Model& model, const SimParams& params)
     : impl_(std::make_unique<Impl>()), model_(model), params_(params) {
+  auto check = [](bool ok, const char* name, double value, const char* allowed) {
+    if (!ok) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.9g", value);
+      throw std::invalid_argument(std::string("sim: SimParams.") + name + " is " + buf +
+                                  "; allowed " + allowed);
+    }
+  };
+  check(params.step_s > 0.0, "step_s", params.step_s, "> 0 s");
+  check(params.friction >= 0.0, "friction", params.friction, ">= 0");
+  check(params.contact_stiffness > 0.0, "contact_stiffness", params.contact_stiffness, "> 0 N/m");
+  check(params.contact_damping >= 0.0, "contact_damping", params.contact_damping, ">= 0 N s/m");
+  check(params.max_contacts_per_pair >= 1 && params.max_contacts_per_pair <= 4,
+        "max_contacts_per_pair", params.max_contacts_per_pair, "1..4");
+  check(std::isfinite(params.standing_drop_m) && params.standing_drop_m >= 0.0, "standing_drop_m",
+        params.standing_drop_m, ">= 0 m");
   init_ode_once();
   Impl& s = *impl_;
+  acquire_message_handler();
+  s.handler_acquired = true;
   s.world = dWorldCreate();
   dWorldSetGravity(s.world, model.gravity.x(), model.gravity.y(), model.gravity.z());
   dWorldSetAutoDisableFlag(s.world, 0);
@@ -119,7 +186,15 @@ World::World(const config::UrdfRobot& urdf, const model::Model& model, const Sim
 
   for (int b = 0; b < model::kNumBodies; ++b) {
     const model::BodyInertia& in = model.inertia[b];
-    if (in.mass <= 0.0) throw std::invalid_argument("sim: body without mass in the model");
+    if (!(in.mass > 0.0)) {
+      const std::string body =
+          b == 0 ? "the base (" + model.base_link + ")"
+                 : "the body moved by joint " + std::string(core::kJointNames[b - 1]);
+      char mass[32];
+      std::snprintf(mass, sizeof mass, "%g", in.mass);
+      throw std::invalid_argument("sim: " + body + " has mass " + mass + " kg in the model of " +
+                                  urdf.file.string() + "; ODE needs every body's mass > 0");
+    }
     s.com[b] = in.com();
     const Eigen::Matrix3d ic = in.about_com();
     dMass m;
@@ -281,11 +356,9 @@ World::World(const config::UrdfRobot& urdf, const model::Model& model, const Sim
       dJointSetFeedback(cj, &s.feedback[k]);
     }
     // The stacked contacts are degenerate on purpose (dLCP says "s <= 0"); only the memory
-    // sizing matters, so ODE's message handler is muted for this one step.
-    dMessageFunction* previous = dGetMessageHandler();
-    dSetMessageHandler([](int, const char*, va_list) {});
+    // sizing matters, so this step's LCP messages are dropped, not counted.
+    const LcpCounterScope mute(nullptr);
     dWorldStep(s.world, params.step_s);
-    dSetMessageHandler(previous);
     dJointGroupEmpty(s.contact_group);
   }
   set_state(q0, model::TangentVector::Zero());
@@ -340,11 +413,13 @@ void World::settle_lying(double duration_s) {
 
 void World::apply_joint_torques(const model::JointVector& tau) { tau_ = tau; }
 
+void World::apply_base_force(const Eigen::Vector3d& force_world) { base_force_ = force_world; }
+
 void World::step() {
   Impl& s = *impl_;
   dJointGroupEmpty(s.contact_group);
   num_contacts_ = 0;
-  const int per_pair = std::clamp(params_.max_contacts_per_pair, 1, 4);
+  const int per_pair = params_.max_contacts_per_pair;  // 1..4, checked in the constructor
   for (const Impl::RobotGeom& rg : s.robot_geoms) {
     for (dGeomID tg : s.terrain_geoms) {
       const int n = dCollide(rg.geom, tg, per_pair, s.scratch.data(), sizeof(dContactGeom));
@@ -361,7 +436,11 @@ void World::step() {
     }
   }
   for (int j = 0; j < model::kNj; ++j) dJointAddHingeTorque(s.hinges[j], tau_[j]);
-  dWorldStep(s.world, params_.step_s);
+  dBodyAddForce(s.bodies[0], base_force_.x(), base_force_.y(), base_force_.z());
+  {
+    const LcpCounterScope count(&solver_warnings_);
+    dWorldStep(s.world, params_.step_s);
+  }
   for (FootContact& f : feet_) f = FootContact{};
   for (int k = 0; k < num_contacts_; ++k) {
     const int leg = s.contact_foot[k];

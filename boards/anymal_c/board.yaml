@@ -9,6 +9,8 @@ control_rate_hz: 400
 
 # MIT-mode frame ranges (Mini Cheetah / CubeMars AK convention): each field is a fixed-point
 # number spanning [min, max]. The drives must be flashed with the same ranges.
+# reply_can_id: the host's standard CAN ID (0..0x7FF); every drive sends its replies on it and
+# names itself in data[0], so drive IDs are 1..255 and never equal to it.
 drive_protocol:
   position_rad: [-12.5, 12.5]
   velocity_rad_s: [-65.0, 65.0]
@@ -16,9 +18,10 @@ drive_protocol:
   kd: [0.0, 5.0]
   torque_nm: [-80.0, 80.0]
   reply_timeout_ticks: 3
+  reply_can_id: 0
 
 # One leg per bus, three drives each: at 1 Mbit/s and 400 Hz a bus is about 30 % loaded.
-# IDs are unique per bus; drives are polled in the order listed.
+# IDs (1..255) are unique per bus; drives are polled in the order listed.
 can_buses:
   - interface: can0
     bitrate: 1000000

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "stride/app/protocol_ranges.hpp"
+
 namespace stride::app {
 
 bool JointState::all_valid() const {
@@ -11,17 +13,9 @@ bool JointState::all_valid() const {
   return true;
 }
 
-can::ProtocolRanges protocol_ranges(const config::Board& board) {
-  const config::DriveProtocol& p = board.protocol;
-  return can::ProtocolRanges{p.position_rad.min,   p.position_rad.max, p.velocity_rad_s.min,
-                             p.velocity_rad_s.max, p.kp.min,           p.kp.max,
-                             p.kd.min,             p.kd.max,           p.torque_nm.min,
-                             p.torque_nm.max};
-}
-
 JointIo::JointIo(const config::Board& board, const config::Calibration& calib, Hardware& hw,
                  can::CandumpWriter* log)
-    : hw_(hw), log_(log), ranges_(protocol_ranges(board)) {
+    : hw_(hw), log_(log), ranges_(protocol_ranges(board.protocol)) {
   if (hw.num_buses() != static_cast<int>(board.buses.size())) {
     throw std::runtime_error("hardware has " + std::to_string(hw.num_buses()) +
                              " CAN buses, board " + board.file.string() + " names " +
@@ -31,6 +25,7 @@ JointIo::JointIo(const config::Board& board, const config::Calibration& calib, H
   for (std::size_t b = 0; b < board.buses.size(); ++b) {
     can::BusScheduleConfig cfg;
     cfg.reply_timeout_ticks = board.protocol.reply_timeout_ticks;
+    cfg.reply_can_id = board.protocol.reply_can_id;
     std::array<int, can::kMaxDrivesPerBus> joints{};
     joints.fill(-1);
     for (int j : board.buses[b].joints) {
@@ -56,12 +51,15 @@ JointIo::JointIo(const config::Board& board, const config::Calibration& calib, H
 
 void JointIo::receive() {
   ++tick_;
-  for (auto& s : schedules_) s.begin_tick();
   can_frame frames[16];
   std::int64_t stamps[16];
   for (std::size_t b = 0; b < schedules_.size(); ++b) {
     can::Transport& bus = hw_.bus(static_cast<int>(b));
-    for (;;) {
+    for (int budget = kRxBudget;; budget -= 16) {
+      if (budget <= 0) {
+        ++rx_budget_exhausted_;
+        break;
+      }
       const int n = bus.receive(frames, stamps, 16);
       for (int k = 0; k < n; ++k) {
         ++frames_rx_;
@@ -79,13 +77,23 @@ void JointIo::receive() {
       if (n < 16) break;
     }
   }
+  // In lockstep with the drives, every reply to the last tick's commands is in by now: close
+  // that window here (a missed reply counts at once) and open the one this tick's commands go in.
+  for (auto& s : schedules_) s.begin_tick();
+  for (std::size_t b = 0; b < schedules_.size(); ++b) {
+    for (int d = 0; d < schedules_[b].num_drives(); ++d) {
+      const int j = bus_joints_[b][d];
+      faulted_[j] = schedules_[b].faulted(d);
+      if (faulted_[j]) state_.valid[j] = false;
+    }
+  }
 }
 
 void JointIo::send_frame(int bus, const can_frame& frame) {
   if (hw_.bus(bus).send(frame)) {
     ++frames_tx_;
     schedules_[bus].on_command_sent(static_cast<std::uint8_t>(frame.can_id & CAN_SFF_MASK));
-    if (log_) log_->append(frame, hw_.now_ns(), bus_names_[bus]);
+    if (log_) log_->append(frame, hw_.log_time_ns(), bus_names_[bus]);
   }
 }
 
@@ -118,15 +126,6 @@ void JointIo::send_special(can::CommandKind kind) {
   }
 }
 
-int JointIo::first_faulted_joint() const {
-  for (std::size_t b = 0; b < schedules_.size(); ++b) {
-    for (int d = 0; d < schedules_[b].num_drives(); ++d) {
-      if (schedules_[b].faulted(d)) return bus_joints_[b][d];
-    }
-  }
-  return -1;
-}
-
 CanCounters JointIo::counters() const {
   CanCounters c;
   c.frames_tx = frames_tx_;
@@ -138,12 +137,18 @@ CanCounters JointIo::counters() const {
     c.duplicate += s.duplicate;
     c.stale += s.stale;
     c.malformed += s.malformed;
+    c.foreign_id += s.foreign_id;
     c.timeouts += s.timeouts;
     c.missed_replies += s.missed_replies;
     const can::TransportStats t = hw_.bus(static_cast<int>(b)).stats();
     c.tx_queue_full += t.tx_queue_full;
     c.bus_errors += t.bus_off + t.error_passive + t.controller_problems + t.other_errors;
+    c.bus_off += t.bus_off;
+    c.error_passive += t.error_passive;
+    c.controller_problems += t.controller_problems;
+    c.rx_dropped += t.rx_dropped;
   }
+  c.rx_budget_exhausted = rx_budget_exhausted_;
   c.clamped_fields = encode_stats_.clamped_fields;
   c.nan_fields = encode_stats_.nan_fields;
   return c;

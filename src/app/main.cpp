@@ -19,8 +19,9 @@ struct Verb {
 
 constexpr Verb kVerbs[] = {
     {"run", verb_run, "the main job on a target (--target sim|robot): stand, with a run report"},
+    {"plan", verb_plan, "one trajectory optimization (TOWR formulation on Ipopt), JSON summary"},
     {"check", verb_check, "validate a board and a calibration, print a summary"},
-    {"bench", verb_bench, "timing figures: model (FK + Jacobians, CRBA, RNEA)"},
+    {"bench", verb_bench, "timing figures: model, wbc, nlp"},
 };
 
 void print_help() {

@@ -1,5 +1,7 @@
 #include "stride/app/robot_hardware.hpp"
 
+#include <time.h>
+
 #include <stdexcept>
 
 namespace stride::app {
@@ -7,9 +9,11 @@ namespace stride::app {
 RobotHardware::RobotHardware(const config::Board& board)
     : timer_(static_cast<std::int64_t>(1e9 / board.control_rate_hz)) {
   for (const config::CanBusConfig& bus : board.buses) {
-    // Drives answer on the host's ID with their own ID in data[0], so the bus accepts every
-    // standard data frame and the schedule sorts them out.
-    can::SocketCanOpenResult opened = can::SocketCanTransport::open(bus.interface, {});
+    // Drives answer on the host's CAN ID with their own ID in data[0]: the kernel filter passes
+    // that one ID (and error frames); the schedule sorts the drives apart.
+    const canid_t reply_id = board.protocol.reply_can_id;
+    can::SocketCanOpenResult opened =
+        can::SocketCanTransport::open(bus.interface, std::span<const canid_t>(&reply_id, 1));
     if (!opened) {
       throw std::runtime_error("robot target: " + opened.error + " (board " + board.file.string() +
                                "; bring it up with: ip link set " + bus.interface +
@@ -17,6 +21,12 @@ RobotHardware::RobotHardware(const config::Board& board)
     }
     buses_.push_back(std::move(opened.transport));
   }
+}
+
+std::int64_t RobotHardware::log_time_ns() {
+  timespec ts;
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 }  // namespace stride::app

@@ -14,6 +14,7 @@ const char* to_string(ControlState s) {
     case ControlState::kInit: return "INIT";
     case ControlState::kStandUp: return "STAND_UP";
     case ControlState::kStand: return "STAND";
+    case ControlState::kWbc: return "WBC";
     case ControlState::kDamp: return "DAMP";
   }
   return "?";
@@ -23,6 +24,7 @@ const char* to_string(FaultKind k) {
   switch (k) {
     case FaultKind::kDriveTimeout: return "drive_timeout";
     case FaultKind::kJointLimit: return "joint_limit";
+    case FaultKind::kVelocityLimit: return "velocity_limit";
     case FaultKind::kNonFinite: return "non_finite";
   }
   return "?";
@@ -37,6 +39,7 @@ StandController::StandController(const config::Board& board, const model::Model&
     lower_[j] = jc.position_limit_rad.min;
     upper_[j] = jc.position_limit_rad.max;
     torque_limit_[j] = jc.torque_limit_nm;
+    velocity_limit_[j] = jc.velocity_limit_rad_s;
     bus_of_[j] = jc.bus;
   }
   feet_of(nominal_, feet_nominal_);
@@ -73,10 +76,38 @@ void StandController::inverse_kinematics(const std::array<Eigen::Vector3d, core:
 }
 
 void StandController::trip(FaultKind kind, int joint, double t, std::uint64_t tick) {
-  if (state_ != ControlState::kDamp || faults_.empty()) {
+  // Every joint's first fault is kept (up to the list's capacity), also after DAMP.
+  if (joint < 0 || !reported_[joint]) {
+    if (joint >= 0) reported_[joint] = true;
     (void)faults_.push_back(Fault{kind, joint, joint >= 0 ? bus_of_[joint] : -1, t, tick});
   }
   state_ = ControlState::kDamp;
+}
+
+void StandController::damp(const JointState& joints,
+                           std::array<JointCommand, core::kNumJoints>& commands) const {
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    JointCommand c{0.0, 0.0, 0.0, gains_.damp_kd, 0.0};
+    // Inside the guard band the spring's target is the joint itself (no force): pure damping.
+    const double lo = lower_[j] + gains_.damp_guard_rad, hi = upper_[j] - gains_.damp_guard_rad;
+    if (joints.valid[j] && std::isfinite(joints.q[j]) && (joints.q[j] < lo || joints.q[j] > hi)) {
+      c.q = std::clamp(joints.q[j], lo, hi);
+      c.kp = gains_.damp_limit_kp;
+    }
+    commands[j] = c;
+  }
+}
+
+void StandController::check_commands(double t, std::uint64_t tick, const JointState& joints,
+                                     std::array<JointCommand, core::kNumJoints>& commands) {
+  for (int j = 0; j < core::kNumJoints && state_ != ControlState::kDamp; ++j) {
+    const JointCommand& c = commands[j];
+    if (!std::isfinite(c.q) || !std::isfinite(c.qd) || !std::isfinite(c.kp) ||
+        !std::isfinite(c.kd) || !std::isfinite(c.tau)) {
+      trip(FaultKind::kNonFinite, j, t, tick);
+    }
+  }
+  if (state_ == ControlState::kDamp) damp(joints, commands);
 }
 
 // Joint torques that hold the robot's weight shared over four feet, with the base assumed level:
@@ -88,7 +119,7 @@ void StandController::feed_forward(const JointState& joints, double scale,
   for (int j = 0; j < core::kNumJoints; ++j) q[7 + j] = joints.q[j];
   model::foot_jacobians(model_, data_, q);
   const model::TangentVector& g = model::generalized_gravity(model_, data_, q);
-  const Eigen::Vector3d f(0.0, 0.0, model_.total_mass * 9.81 / model::kNumFeet);
+  const Eigen::Vector3d f = -model_.gravity * (model_.total_mass / model::kNumFeet);
   for (int leg = 0; leg < model::kNumFeet; ++leg) {
     const Eigen::Vector3d tau =
         data_.foot_jacobian[leg].block<3, 3>(0, 6 + 3 * leg).transpose() * f;
@@ -99,29 +130,34 @@ void StandController::feed_forward(const JointState& joints, double scale,
   }
 }
 
-void StandController::update(double t, const JointState& joints, int faulted_joint,
-                             std::uint64_t tick, std::array<JointCommand, core::kNumJoints>& commands,
+void StandController::update(double t, const JointState& joints,
+                             const std::array<bool, core::kNumJoints>& faulted, std::uint64_t tick,
+                             std::array<JointCommand, core::kNumJoints>& commands,
                              bool* send_motor_mode) {
   *send_motor_mode = false;
   // Safety monitor first: it decides what this tick may send.
-  if (faulted_joint >= 0) trip(FaultKind::kDriveTimeout, faulted_joint, t, tick);
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    if (faulted[j]) trip(FaultKind::kDriveTimeout, j, t, tick);
+  }
   for (int j = 0; j < core::kNumJoints && state_ != ControlState::kDamp; ++j) {
-    if (!joints.valid[j]) continue;
-    if (!std::isfinite(joints.q[j]) || !std::isfinite(joints.qd[j]) || !std::isfinite(joints.tau[j])) {
-      trip(FaultKind::kNonFinite, j, t, tick);
-    } else if (state_ != ControlState::kInit &&
-               (joints.q[j] < lower_[j] - gains_.limit_margin_rad ||
-                joints.q[j] > upper_[j] + gains_.limit_margin_rad)) {
+    if (!joints.valid[j] || state_ == ControlState::kInit) continue;
+    if (joints.q[j] < lower_[j] - gains_.limit_margin_rad ||
+        joints.q[j] > upper_[j] + gains_.limit_margin_rad) {
       trip(FaultKind::kJointLimit, j, t, tick);
+    } else if (std::abs(joints.qd[j]) > gains_.velocity_margin * velocity_limit_[j]) {
+      trip(FaultKind::kVelocityLimit, j, t, tick);
     }
   }
 
   switch (state_) {
     case ControlState::kInit:
-      // Enter motor mode, then zero-gain commands until every drive has answered.
+      // Enter motor mode, repeated every tick until every drive has answered (a lost frame
+      // leaves no drive limp), then two zero-gain ticks to read where the joints are.
       for (JointCommand& c : commands) c = JointCommand{};
-      *send_motor_mode = init_ticks_++ == 0;
-      if (joints.all_valid() && init_ticks_ > 2) {
+      if (!joints.all_valid()) {
+        *send_motor_mode = true;
+        init_ticks_ = 0;
+      } else if (init_ticks_++ >= 2) {
         start_ = joints.q;
         ik_q_ = joints.q;
         stand_up_start_s_ = t;
@@ -147,7 +183,10 @@ void StandController::update(double t, const JointState& joints, int faulted_joi
           targets[leg].z() = (1.0 - x) * feet_start_[leg].z() + x * feet_nominal_[leg].z();
         }
         load = x;
-        if (since >= gains_.rise_s) state_ = ControlState::kStand;
+        if (since >= gains_.rise_s) {
+          state_ = ControlState::kStand;
+          standing_since_s_ = t;
+        }
         inverse_kinematics(targets, ik_q_);
       }
       for (int j = 0; j < core::kNumJoints; ++j) {
@@ -162,10 +201,10 @@ void StandController::update(double t, const JointState& joints, int faulted_joi
       }
       break;
     }
+    case ControlState::kWbc:
+      break;  // the whole-body controller fills the commands
     case ControlState::kDamp:
-      for (int j = 0; j < core::kNumJoints; ++j) {
-        commands[j] = JointCommand{0.0, 0.0, 0.0, gains_.damp_kd, 0.0};
-      }
+      damp(joints, commands);
       break;
   }
 }

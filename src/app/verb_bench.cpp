@@ -14,9 +14,22 @@
 #include "stride/core/latency_histogram.hpp"
 #include "stride/core/rt_thread.hpp"
 #include "stride/model/algorithms.hpp"
+#include "stride/app/protocol_ranges.hpp"
+#include "stride/can/protocol.hpp"
+#include "stride/wbc/whole_body_controller.hpp"
 
 namespace stride::app {
 namespace {
+
+// Run as the control thread would: its priority and CPU from the board, where permitted.
+core::RtResult as_control_thread(const config::Board& board, bool warn) {
+  core::RtConfig rc;
+  rc.priority = board.control_thread.priority;
+  rc.cpu = board.control_thread.cpu;
+  rc.lock_memory = true;
+  rc.print_warnings = warn;
+  return core::setup_realtime(rc);
+}
 
 struct Row {
   std::string name;
@@ -40,13 +53,7 @@ int bench_model(const Args& args) {
   model::Data data(model);
   const int samples = static_cast<int>(args.get_int("samples", 100, 10'000'000));
 
-  // Run as the control thread would: its priority and CPU from the board, where permitted.
-  core::RtConfig rt;
-  rt.priority = board.control_thread.priority;
-  rt.cpu = board.control_thread.cpu;
-  rt.lock_memory = true;
-  rt.print_warnings = !args.flag_set("json");
-  const core::RtResult rt_result = core::setup_realtime(rt);
+  const core::RtResult rt_result = as_control_thread(board, !args.flag_set("json"));
 
   constexpr int kInputs = 64;
   std::mt19937 rng(7);
@@ -120,21 +127,146 @@ int bench_model(const Args& args) {
   return sink == 12345.678 ? 3 : 0;  // keeps the timed work from being optimized away
 }
 
+// The control tick without the estimator (which does not exist yet): decode 12 replies, the WBC
+// with 4 and with 2 stance feet (a trot pair in swing), encode 12 commands.
+int bench_wbc(const Args& args) {
+  const config::Board board = config::load_board(resolve_data_path(args.get("board")));
+  const model::Model model = model::build_model(board.urdf);
+  const int samples = static_cast<int>(args.get_int("samples", 100, 10'000'000));
+  const core::RtResult rt = as_control_thread(board, !args.flag_set("json"));
+
+  wbc::WbcParams params;
+  for (int j = 0; j < model::kNj; ++j) params.torque_limit[j] = board.joints[j].torque_limit_nm;
+  wbc::WholeBodyController controller(model, params);
+  const can::ProtocolRanges ranges = protocol_ranges(board.protocol);
+  const model::ConfigVector q0 = model::nominal_standing_configuration(model, board);
+  model::Data data(model);
+  model::foot_jacobians(model, data, q0);
+
+  constexpr int kInputs = 64;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<model::ConfigVector> qs(kInputs);
+  std::vector<model::TangentVector> vs(kInputs);
+  std::vector<can_frame> replies(kInputs * model::kNj);
+  for (int k = 0; k < kInputs; ++k) {
+    qs[k] = q0;
+    for (int j = 0; j < model::kNj; ++j) qs[k][7 + j] += 0.05 * u(rng);
+    qs[k].head<3>() += 0.01 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    for (int i = 0; i < model::kNv; ++i) vs[k][i] = 0.2 * u(rng);
+    for (int j = 0; j < model::kNj; ++j) {
+      can::MotorReply r;
+      r.drive_id = static_cast<std::uint8_t>(board.joints[j].drive_id);
+      r.position = qs[k][7 + j];
+      r.velocity = vs[k][6 + j];
+      r.torque = 10.0 * u(rng);
+      can::encode_reply(ranges, board.protocol.reply_can_id, r, &replies[k * model::kNj + j]);
+    }
+  }
+  struct Case {
+    int stance_feet;
+    core::LatencyHistogram wbc, tick;
+    long qp_failures = 0;
+  };
+  std::vector<Case> cases(2);
+  cases[0].stance_feet = 4;
+  cases[1].stance_feet = 2;
+  double sink = 0.0;
+  for (Case& c : cases) {
+    wbc::WbcReference ref;
+    ref.base_position = q0.head<3>();
+    if (c.stance_feet == 2) {
+      ref.stance = {true, false, false, true};
+      for (int leg : {1, 2}) {
+        ref.foot_position[leg] = data.foot_position[leg] + Eigen::Vector3d(0.0, 0.0, 0.04);
+      }
+    }
+    for (int k = -1000; k < samples; ++k) {
+      const int i = (k + 1000) % kInputs;
+      const std::int64_t t0 = core::now_ns();
+      for (int j = 0; j < model::kNj; ++j) {
+        const can::ReplyResult r = can::decode_reply(ranges, replies[i * model::kNj + j]);
+        sink += r.reply.position;
+      }
+      const std::int64_t t1 = core::now_ns();
+      const wbc::WbcOutput& out = controller.update(qs[i], vs[i], ref);
+      const std::int64_t t2 = core::now_ns();
+      for (int j = 0; j < model::kNj; ++j) {
+        can_frame frame;
+        can::MotorCommand cmd;
+        cmd.position = qs[i][7 + j];
+        cmd.kp = 15.0;
+        cmd.kd = 1.0;
+        cmd.torque = out.tau[j];
+        can::encode_command(ranges, board.joints[j].drive_id, cmd, &frame);
+        sink += frame.data[7];
+      }
+      const std::int64_t t3 = core::now_ns();
+      if (k < 0) continue;  // warm-up
+      if (!out.ok()) ++c.qp_failures;
+      c.wbc.record(t2 - t1);
+      c.tick.record(t3 - t0);
+    }
+  }
+  if (args.flag_set("json")) {
+    JsonWriter w;
+    w.begin_object().field("bench", "wbc").field("samples", samples);
+    w.field("sched_fifo", rt.fifo).field("pinned", rt.pinned);
+    w.key("rows").begin_array();
+    for (const Case& c : cases) {
+      for (int which = 0; which < 2; ++which) {
+        const core::LatencyHistogram& h = which == 0 ? c.wbc : c.tick;
+        w.begin_object()
+            .field("stage", which == 0 ? "wbc" : "tick")
+            .field("stance_feet", c.stance_feet)
+            .field("p50_us", h.p50_ns() / 1e3)
+            .field("p99_us", h.p99_ns() / 1e3)
+            .field("max_us", h.max_ns() / 1e3)
+            .field("qp_failures", c.qp_failures)
+            .end_object();
+      }
+    }
+    w.end_array().field("goal_tick_p99_us", 250.0).field("goal_tick_max_us", 500.0).end_object();
+    std::printf("%s\n", w.str().c_str());
+  } else {
+    std::printf("stride bench wbc: %d ticks per case, %s, %s (the tick: decode 12 replies, WBC, "
+                "encode 12 commands; no estimator yet)\n",
+                samples, rt.fifo ? "SCHED_FIFO" : "normal scheduling",
+                rt.pinned ? "pinned" : "not pinned");
+    std::printf("%-8s %-12s %10s %10s %10s %12s\n", "stage", "stance feet", "p50 us", "p99 us",
+                "max us", "QP failures");
+    for (const Case& c : cases) {
+      for (int which = 0; which < 2; ++which) {
+        const core::LatencyHistogram& h = which == 0 ? c.wbc : c.tick;
+        std::printf("%-8s %-12d %10.1f %10.1f %10.1f %12ld\n", which == 0 ? "wbc" : "tick",
+                    c.stance_feet, h.p50_ns() / 1e3, h.p99_ns() / 1e3, h.max_ns() / 1e3,
+                    c.qp_failures);
+      }
+    }
+    std::printf("goal: tick p99 at most 250 us, max at most 500 us\n");
+  }
+  return sink == 12345.678 ? 3 : 0;
+}
+
 }  // namespace
 
 int verb_bench(int argc, char** argv) {
   Args args("stride bench",
             "Timing and latency figures on this machine (nothing is asserted; figures are printed).\n"
-            "Suites: model (feet FK + Jacobians, J-dot v, CRBA, RNEA).");
-  args.positional("suite", "what to measure: model")
+            "Suites: model (feet FK + Jacobians, J-dot v, CRBA, RNEA), wbc (the whole-body\n"
+            "controller's tick with 2 and 4 stance feet), nlp (the paper's Table I).");
+  args.positional("suite", "what to measure: model, wbc, nlp")
       .option("board", "DIR", "board directory", "boards/anymal_c")
-      .option("samples", "N", "timed calls per figure", "200000")
+      .option("samples", "N", "timed calls per figure (model, wbc)", "20000")
+      .option("tasks", "N", "nlp: sampled flat-ground tasks for the convergence rate", "50")
       .flag("json", "print the figures as JSON");
   int code = 0;
   if (!args.parse(argc, argv, 2, code)) return code;
   const std::string suite = args.get("suite");
   if (suite == "model") return bench_model(args);
-  throw UsageError("unknown suite '" + suite + "': expected one of: model");
+  if (suite == "wbc") return bench_wbc(args);
+  if (suite == "nlp") return bench_nlp(args);
+  throw UsageError("unknown suite '" + suite + "': expected one of: model, wbc, nlp");
 }
 
 }  // namespace stride::app

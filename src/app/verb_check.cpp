@@ -27,9 +27,7 @@ int verb_check(int argc, char** argv) {
   const config::Calibration calib = config::load_calibration(resolve_data_path(args.get("calib")));
   const model::Model model = model::build_model(board.urdf);
   model::Data data(model);
-  model::JointVector stance;
-  for (int j = 0; j < model::kNj; ++j) stance[j] = board.joints[j].nominal_stance_rad;
-  const model::ConfigVector q = model::standing_configuration(model, stance);
+  const model::ConfigVector q = model::nominal_standing_configuration(model, board);
   const model::SingleRigidBody body = model::composite_inertia(model, data, q);
 
   if (args.flag_set("json")) {

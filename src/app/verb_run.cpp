@@ -4,6 +4,10 @@
 // new log directory per run.
 #include <sys/stat.h>
 
+#include <atomic>
+#include <chrono>
+#include <thread>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -28,6 +32,9 @@
 #include "stride/core/latency_histogram.hpp"
 #include "stride/model/algorithms.hpp"
 #include "stride/sim/sim_hardware.hpp"
+#include "stride/sim/sim_truth_base_state.hpp"
+#include "stride/app/wbc_behaviour.hpp"
+#include "stride/core/rt_thread.hpp"
 
 namespace stride::app {
 namespace {
@@ -37,6 +44,8 @@ struct FaultPlan {
   int silent_joint = -1;   // drive-silent:JOINT@T
   double silent_at_s = 0.0;
   bool garbage_frames = false;
+  double push_n = 0.0;     // push:FORCE N@T: lateral (+y) push on the base for 0.2 s
+  double push_at_s = 0.0;
 };
 
 FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
@@ -44,6 +53,18 @@ FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
   for (const std::string& spec : specs) {
     if (spec == "garbage-frames") {
       plan.garbage_frames = true;
+      continue;
+    }
+    if (spec.rfind("push:", 0) == 0) {
+      double force = 0.0, at = 0.0;
+      char tail = 0;
+      if (std::sscanf(spec.c_str(), "push:%lfN@%lf%c", &force, &at, &tail) != 2 ||
+          !std::isfinite(force) || std::abs(force) > 1000.0 || !(at >= 0.0) || at > duration) {
+        throw UsageError("--fault '" + spec + "': expected push:FORCEN@SECONDS with |FORCE| <= "
+                         "1000 N and the time in [0, " + std::to_string(duration) + "] s");
+      }
+      plan.push_n = force;
+      plan.push_at_s = at;
       continue;
     }
     const std::string prefix = "drive-silent:";
@@ -69,7 +90,7 @@ FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
       continue;
     }
     throw UsageError("--fault '" + spec +
-                     "': unknown fault (expected drive-silent:JOINT@SECONDS or garbage-frames)");
+                     "': unknown fault (expected drive-silent:JOINT@SECONDS, garbage-frames or push:FORCEN@SECONDS)");
   }
   return plan;
 }
@@ -133,16 +154,61 @@ bool write_plot(const std::string& dir) {
   return std::system(cmd.c_str()) == 0;
 }
 
+// Per-stance-count latency rows: the WBC alone and the whole control tick.
+struct StanceLatency {
+  core::LatencyHistogram wbc[wbc::kMaxStance + 1];
+  core::LatencyHistogram tick[wbc::kMaxStance + 1];
+};
+
+// Tells the drives to leave motor mode when the run ends, however it ends: a thrown error on the
+// way out must not leave them holding their last command.
+class MotorModeGuard {
+ public:
+  explicit MotorModeGuard(JointIo& io) : io_(io) {}
+  ~MotorModeGuard() { io_.send_special(can::CommandKind::kExitMotorMode); }
+
+ private:
+  JointIo& io_;
+};
+
+Eigen::Vector3d parse_triple(const std::string& option, const std::string& text) {
+  Eigen::Vector3d v;
+  char tail = 0;
+  if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &tail) != 3 ||
+      !v.allFinite()) {
+    throw UsageError("--" + option + " '" + text + "': expected X,Y,YAW (metres, metres, radians)");
+  }
+  return v;
+}
+
 int run(const Args& args) {
   const std::string scenario = args.get("scenario");
-  if (scenario != "stand") throw UsageError("--scenario '" + scenario + "': expected one of: stand");
+  Motion motion = Motion::kStand;
+  if (scenario == "sway") {
+    motion = Motion::kSway;
+  } else if (scenario == "trot_in_place") {
+    motion = Motion::kTrotInPlace;
+  } else if (scenario != "stand") {
+    throw UsageError("--scenario '" + scenario + "': expected one of: stand, sway, trot_in_place");
+  }
   const std::string target = args.get("target");
   if (target != "sim" && target != "robot") {
     throw UsageError("--target '" + target + "': expected sim or robot");
   }
+  const std::string controller_name = args.get("controller");
+  if (controller_name != "wbc" && controller_name != "pd") {
+    throw UsageError("--controller '" + controller_name + "': expected wbc or pd");
+  }
+  const bool use_wbc = controller_name == "wbc";
+  if (!use_wbc && motion != Motion::kStand) {
+    throw UsageError("--controller pd: only the stand scenario runs without the whole-body "
+                     "controller");
+  }
   const double duration = args.get_double("duration", 0.1, 3600.0);
   const auto seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
   const FaultPlan plan = parse_faults(args.get_all("fault"), duration);
+  const double drop_rate = args.get_double("drop-rate", 0.0, 0.5);
+  const double friction = args.get_double("friction", 0.05, 3.0);
   const bool json = args.flag_set("json");
 
   const config::Board board = config::load_board(resolve_data_path(args.get("board")));
@@ -152,6 +218,7 @@ int run(const Args& args) {
   // The target, chosen once; everything below talks to the Hardware interface only.
   std::unique_ptr<Hardware> hw;
   sim::SimHardware* sim_hw = nullptr;
+  std::unique_ptr<estimator::BaseStateSource> base_source;
   if (target == "sim") {
     sim::SimParams params;
     const std::string start = args.get("start");
@@ -159,119 +226,238 @@ int run(const Args& args) {
       throw UsageError("--start '" + start + "': expected lying or standing");
     }
     params.initial = start == "lying" ? sim::InitialState::kLying : sim::InitialState::kStanding;
-    sim::DriveFaults faults;
-    if (plan.silent_joint >= 0) {
-      faults.death_time_s[plan.silent_joint] = plan.silent_at_s;
+    const std::string terrain = args.get("terrain");
+    if (terrain == "flat") {
+      params.terrain = sim::TerrainKind::kFlat;
+    } else if (terrain == "single_pallet") {
+      params.terrain = sim::TerrainKind::kSinglePallet;
+    } else if (terrain == "double_pallet") {
+      params.terrain = sim::TerrainKind::kDoublePallet;
+    } else {
+      throw UsageError("--terrain '" + terrain + "': expected flat, single_pallet or double_pallet");
     }
+    if (args.has("pallet")) {
+      const Eigen::Vector3d pose = parse_triple("pallet", args.get("pallet"));
+      params.pallet = sim::PalletPose{pose[0], pose[1], pose[2]};
+    }
+    params.friction = friction;
+    sim::DriveFaults faults;
+    if (plan.silent_joint >= 0) faults.death_time_s[plan.silent_joint] = plan.silent_at_s;
     faults.garbage_frames = plan.garbage_frames;
+    faults.reply_drop_rate = drop_rate;
     auto s = std::make_unique<sim::SimHardware>(board, calib, params, faults, seed);
     sim_hw = s.get();
+    if (plan.push_n != 0.0) {
+      sim_hw->schedule_push(plan.push_at_s, Eigen::Vector3d(0.0, plan.push_n, 0.0), 0.2);
+    }
+    base_source = std::make_unique<sim::SimTruthBaseState>(*sim_hw);
     hw = std::move(s);
   } else {
-    if (plan.silent_joint >= 0 || plan.garbage_frames) {
-      throw UsageError("--fault: fault injection exists on the sim target only");
+    if (plan.silent_joint >= 0 || plan.garbage_frames || plan.push_n != 0.0 || drop_rate > 0.0) {
+      throw UsageError("--fault, --drop-rate: fault injection exists on the sim target only");
+    }
+    if (use_wbc) {
+      throw UsageError("--target robot: the whole-body controller needs the base state, and the "
+                       "robot target has no state estimator yet; use --controller pd for stand");
     }
     hw = std::make_unique<RobotHardware>(board);
   }
 
+  // The control thread's scheduling, as the board asks: always on the robot, on request in
+  // simulation (a simulated run is faster than real time and would hog a CPU at high priority).
+  core::RtResult rt;
+  if (target == "robot" || args.flag_set("realtime")) {
+    core::RtConfig rc;
+    rc.priority = board.control_thread.priority;
+    rc.cpu = board.control_thread.cpu;
+    rc.lock_memory = true;
+    rc.print_warnings = true;
+    rt = core::setup_realtime(rc);
+  }
+
   const std::string log_dir = make_log_dir(args.get("log-root"), scenario);
-  can::CandumpWriter can_log(1 << 20);
+  can::CandumpWriter can_log(4 << 20);
   JointIo io(board, calib, *hw, &can_log);
   StandController controller(board, model);
+  wbc::WbcParams wbc_params;
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    wbc_params.torque_limit[j] = board.joints[j].torque_limit_nm;
+  }
+  wbc_params.friction = std::min(wbc_params.friction, 0.8 * friction);
+  WbcBehaviour behaviour(model, wbc_params, motion);
 
   const double rate = board.control_rate_hz;
+  const double dt = 1.0 / rate;
   const long ticks = std::lround(duration * rate);
+  // The CSV keeps at most ~200k rows: long runs are decimated rather than filling memory.
+  const long decimation = std::max(1L, (ticks + 199'999) / 200'000);
   std::vector<Sample> samples;
-  samples.reserve(static_cast<std::size_t>(ticks));
+  samples.reserve(static_cast<std::size_t>(ticks / decimation + 1));
   std::array<JointCommand, core::kNumJoints> commands{};
   Stage rx{"can_rx", {}}, control{"control", {}}, tx{"can_tx", {}}, tick_total{"tick", {}},
-      sim_step{"sim_step", {}};
+      wait{hw->target_name() == std::string("sim") ? "sim_step" : "wait", {}};
+  auto per_stance = std::make_unique<StanceLatency>();
+
+  // The logger thread drains the CAN log to disk; the control loop only appends to its ring.
   std::FILE* can_file = std::fopen((log_dir + "/can.log").c_str(), "w");
-  if (!can_file) throw std::runtime_error("cannot write " + log_dir + "/can.log");
-  std::uint64_t allocs_in_loop = 0;
+  if (!can_file) {
+    throw std::runtime_error("cannot write " + log_dir + "/can.log: " + std::strerror(errno));
+  }
+  std::atomic<bool> logging{true};
+  std::thread logger([&] {
+    while (logging.load(std::memory_order_acquire)) {
+      can_log.flush(can_file);
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  });
+
+  std::uint64_t allocs_in_loop = 0, frees_in_loop = 0;
+  std::int64_t missed_deadlines = 0;
   // Largest excursion beyond the board's (operating) and the URDF's (mechanical) joint limits.
-  // The joint of a drive made silent is left out once it is dead.
+  // The joint of a drive made silent is left out once it is dead: it is passive.
   double soft_excess = 0.0, hard_excess = 0.0;
   int worst_joint = -1;
+  double pos_sq = 0.0, rot_sq = 0.0, trot_height_dev = 0.0;
+  long tracked = 0;
+  double wbc_start_s = -1.0;
+  std::array<Eigen::Vector3d, model::kNumFeet> feet_at_wbc{};
+  double foot_slip = 0.0;
   if (!json) {
-    std::fprintf(stderr, "stride run: scenario %s on target %s, %.1f s at %.0f Hz, log %s\n",
-                 scenario.c_str(), hw->target_name(), duration, rate, log_dir.c_str());
+    std::fprintf(stderr, "stride run: scenario %s on target %s (%s), %.1f s at %.0f Hz, log %s\n",
+                 scenario.c_str(), hw->target_name(), controller_name.c_str(), duration, rate,
+                 log_dir.c_str());
   }
+  const double nominal_height = model::nominal_standing_configuration(model, board)[2];
 
   const std::int64_t wall_start = core::now_ns();
-  for (long k = 0; k < ticks; ++k) {
-    const double t = static_cast<double>(k) / rate;
-    std::uint64_t allocs;
-    {
-      core::AllocationScope scope;
-      const std::int64_t t0 = core::now_ns();
-      io.receive();
-      const std::int64_t t1 = core::now_ns();
-      bool motor_mode = false;
-      controller.update(t, io.state(), io.first_faulted_joint(), io.tick(), commands, &motor_mode);
-      const std::int64_t t2 = core::now_ns();
-      if (motor_mode) {
-        io.send_special(can::CommandKind::kEnterMotorMode);
-      } else {
-        io.send(commands);
-      }
-      const std::int64_t t3 = core::now_ns();
-      rx.hist.record(t1 - t0);
-      control.hist.record(t2 - t1);
-      tx.hist.record(t3 - t2);
-      tick_total.hist.record(t3 - t0);
-      allocs = scope.count();
-    }
-    allocs_in_loop += allocs;
-
-    Sample& s = samples.emplace_back();
-    s.t = t;
-    if (sim_hw) {
-      const sim::World& w = sim_hw->truth();
-      const model::JointVector qt = w.joint_positions();
-      for (int j = 0; j < core::kNumJoints; ++j) {
-        // A dead drive's joint is passive: where gravity takes it says nothing of the controller.
-        if (j == plan.silent_joint && t >= plan.silent_at_s) continue;
-        const double soft = std::max(board.joints[j].position_limit_rad.min - qt[j],
-                                     qt[j] - board.joints[j].position_limit_rad.max);
-        const double hard = std::max(model.q_lower[j] - qt[j], qt[j] - model.q_upper[j]);
-        if (soft > soft_excess) {
-          soft_excess = soft;
-          worst_joint = j;
+  try {
+    MotorModeGuard guard(io);
+    estimator::BaseState base;
+    for (long k = 0; k < ticks; ++k) {
+      const double t = static_cast<double>(k) / rate;
+      {
+        core::AllocationScope scope;
+        const std::int64_t t0 = core::now_ns();
+        io.receive();
+        const bool base_ok = base_source && base_source->read(&base);
+        const std::int64_t t1 = core::now_ns();
+        bool motor_mode = false;
+        controller.update(t, io.state(), io.faulted(), static_cast<std::uint64_t>(k), commands,
+                          &motor_mode);
+        if (use_wbc && base_ok && controller.state() == ControlState::kStand &&
+            t - controller.standing_since_s() >= 0.5) {
+          behaviour.start(t, base, io.state());
+          controller.hand_over();
+          wbc_start_s = t;
+          if (sim_hw) {
+            for (int leg = 0; leg < model::kNumFeet; ++leg) {
+              feet_at_wbc[leg] = sim_hw->truth().foot_position(leg);
+            }
+          }
         }
-        hard_excess = std::max(hard_excess, hard);
+        std::int64_t wbc_ns = -1;
+        if (controller.state() == ControlState::kWbc && base_ok) {
+          const std::int64_t w0 = core::now_ns();
+          behaviour.update(t, dt, base, io.state(), commands);
+          wbc_ns = core::now_ns() - w0;
+        }
+        controller.check_commands(t, static_cast<std::uint64_t>(k), io.state(), commands);
+        const std::int64_t t2 = core::now_ns();
+        if (motor_mode) {
+          io.send_special(can::CommandKind::kEnterMotorMode);
+        } else {
+          io.send(commands);
+        }
+        const std::int64_t t3 = core::now_ns();
+        rx.hist.record(t1 - t0);
+        control.hist.record(t2 - t1);
+        tx.hist.record(t3 - t2);
+        tick_total.hist.record(t3 - t0);
+        if (wbc_ns >= 0) {
+          const int nc = behaviour.stance_feet();
+          per_stance->wbc[nc].record(wbc_ns);
+          per_stance->tick[nc].record(t3 - t0);
+          pos_sq += behaviour.position_error_m() * behaviour.position_error_m();
+          rot_sq += behaviour.rotation_error_deg() * behaviour.rotation_error_deg();
+          ++tracked;
+        }
+
+        if (k % decimation == 0) {
+          Sample& s = samples.emplace_back();
+          s.t = t;
+          if (sim_hw) {
+            const sim::World& w = sim_hw->truth();
+            const Eigen::Vector3d p = w.base_position();
+            const Eigen::Vector4d quat = w.base_quaternion_xyzw();
+            for (int i = 0; i < 3; ++i) s.base[i] = p[i];
+            for (int i = 0; i < 4; ++i) s.base[3 + i] = quat[i];
+          } else {
+            for (double& b : s.base) b = std::nan("");
+          }
+          const JointState& js = io.state();
+          for (int j = 0; j < core::kNumJoints; ++j) {
+            s.q[j] = js.q[j];
+            s.qd[j] = js.qd[j];
+            s.tau[j] = js.tau[j];
+          }
+          s.state = static_cast<std::uint8_t>(controller.state());
+        }
+        allocs_in_loop += scope.count();
+        frees_in_loop += scope.deallocation_count();
       }
-      const Eigen::Vector3d p = w.base_position();
-      const Eigen::Vector4d quat = w.base_quaternion_xyzw();
-      for (int i = 0; i < 3; ++i) s.base[i] = p[i];
-      for (int i = 0; i < 4; ++i) s.base[3 + i] = quat[i];
-    } else {
-      for (double& b : s.base) b = std::nan("");
+
+      // Judging from the simulator's truth (reports only; the controllers never see it).
+      if (sim_hw) {
+        const sim::World& w = sim_hw->truth();
+        const model::JointVector qt = w.joint_positions();
+        for (int j = 0; j < core::kNumJoints; ++j) {
+          if (j == plan.silent_joint && t >= plan.silent_at_s) continue;
+          const double soft = std::max(board.joints[j].position_limit_rad.min - qt[j],
+                                       qt[j] - board.joints[j].position_limit_rad.max);
+          const double hard = std::max(model.q_lower[j] - qt[j], qt[j] - model.q_upper[j]);
+          if (soft > soft_excess) {
+            soft_excess = soft;
+            worst_joint = j;
+          }
+          hard_excess = std::max(hard_excess, hard);
+        }
+        if (wbc_start_s >= 0.0) {
+          if (motion == Motion::kTrotInPlace) {
+            trot_height_dev = std::max(trot_height_dev, std::abs(w.base_position().z() - nominal_height));
+          }
+          for (int leg = 0; leg < model::kNumFeet; ++leg) {
+            if (motion == Motion::kTrotInPlace) break;  // feet leave the ground by design
+            foot_slip = std::max(foot_slip,
+                                 (w.foot_position(leg) - feet_at_wbc[leg]).head<2>().norm());
+          }
+        }
+      }
+      const std::int64_t t4 = core::now_ns();
+      missed_deadlines += hw->wait_next_tick();
+      wait.hist.record(core::now_ns() - t4);
     }
-    const JointState& js = io.state();
-    for (int j = 0; j < core::kNumJoints; ++j) {
-      s.q[j] = js.q[j];
-      s.qd[j] = js.qd[j];
-      s.tau[j] = js.tau[j];
-    }
-    s.state = static_cast<std::uint8_t>(controller.state());
-    // The logger's share of the tick, outside the control section (a logger thread on the robot).
-    if (k % 40 == 0) can_log.flush(can_file);
-    const std::int64_t t4 = core::now_ns();
-    hw->wait_next_tick();
-    sim_step.hist.record(core::now_ns() - t4);
+  } catch (...) {
+    logging.store(false, std::memory_order_release);
+    logger.join();
+    can_log.flush(can_file);
+    std::fclose(can_file);
+    throw;
   }
   const double wall_s = (core::now_ns() - wall_start) / 1e9;
+  logging.store(false, std::memory_order_release);
+  logger.join();
   can_log.flush(can_file);
   std::fclose(can_file);
 
-  // CSV: one row per tick.
   {
-    std::FILE* csv = std::fopen((log_dir + "/run.csv").c_str(), "w");
-    if (!csv) throw std::runtime_error("cannot write " + log_dir + "/run.csv");
+    const std::string path = log_dir + "/run.csv";
+    std::FILE* csv = std::fopen(path.c_str(), "w");
+    if (!csv) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
     std::fprintf(csv, "t,base_x,base_y,base_z,base_qx,base_qy,base_qz,base_qw");
     for (const char* kind : {"q_", "qd_", "tau_"}) {
-      for (auto name : core::kJointNames) std::fprintf(csv, ",%s%.*s", kind, (int)name.size(), name.data());
+      for (auto name : core::kJointNames) {
+        std::fprintf(csv, ",%s%.*s", kind, static_cast<int>(name.size()), name.data());
+      }
     }
     std::fprintf(csv, ",state\n");
     for (const Sample& s : samples) {
@@ -286,51 +472,80 @@ int run(const Args& args) {
   }
   const bool plotted = write_plot(log_dir);
 
-  // Outcome, judged on simulator truth where there is one.
-  model::JointVector stance;
-  for (int j = 0; j < core::kNumJoints; ++j) stance[j] = board.joints[j].nominal_stance_rad;
-  const double nominal_height = model::standing_configuration(model, stance)[2];
+  // The outcome: on the simulator judged from its truth; on the robot from the controller's state.
   double height = std::nan(""), drift = std::nan(""), tilt_deg = std::nan("");
   bool fell = false;
   if (sim_hw) {
     const sim::World& w = sim_hw->truth();
     height = w.base_position().z();
-    // Drift: horizontal motion of the base since the end of the stand-up.
     const Sample* ref = nullptr;
     for (const Sample& s : samples) {
-      if (s.state == static_cast<std::uint8_t>(ControlState::kStand)) {
+      const auto st = static_cast<ControlState>(s.state);
+      if (st == ControlState::kStand || st == ControlState::kWbc) {
         ref = &s;
         break;
       }
     }
-    if (ref) drift = std::hypot(w.base_position().x() - ref->base[0], w.base_position().y() - ref->base[1]);
+    if (ref) {
+      drift = std::hypot(w.base_position().x() - ref->base[0], w.base_position().y() - ref->base[1]);
+    }
     const Eigen::Matrix3d r = w.base_rotation();
     tilt_deg = std::acos(std::clamp(r(2, 2), -1.0, 1.0)) * 180.0 / M_PI;
     fell = tilt_deg > 45.0;
   }
+  const double pos_rms = tracked ? std::sqrt(pos_sq / tracked) : std::nan("");
+  const double rot_rms = tracked ? std::sqrt(rot_sq / tracked) : std::nan("");
   const CanCounters can = io.counters();
   const ControlState final_state = controller.state();
   const bool expect_damp = plan.silent_joint >= 0;
-  bool success = !fell && allocs_in_loop == 0;
+  const ControlState expected = expect_damp ? ControlState::kDamp
+                                            : (use_wbc ? ControlState::kWbc : ControlState::kStand);
+  std::string why;  // the first unmet criterion, for the report
+  auto require = [&](bool ok, const char* what) {
+    if (!ok && why.empty()) why = what;
+  };
+  require(core::allocation_hooks_linked(), "allocation hooks not linked: nothing was counted");
+  require(allocs_in_loop == 0 && frees_in_loop == 0, "heap use in the control loop");
+  require(final_state == expected, "final state is not the expected one");
   if (expect_damp) {
     bool detected = false;
     for (const Fault& f : controller.faults()) {
       detected |= f.kind == FaultKind::kDriveTimeout && f.joint == plan.silent_joint;
     }
-    // Collapsing in DAMP may fold a knee a little past the board's operating limit onto the
-    // mechanical stop; past the stop itself (beyond the simulator's stop softness) is a failure.
-    success = success && detected && final_state == ControlState::kDamp && hard_excess <= 0.01;
+    require(detected, "the silent drive was not reported");
   } else {
-    success = success && final_state == ControlState::kStand &&
-              std::abs(height - nominal_height) <= 0.02 && controller.faults().empty();
+    require(controller.faults().empty(), "a fault was raised");
   }
+  if (sim_hw) {
+    require(!fell, "fell");
+    require(soft_excess <= 0.01, "a joint went past the board's limit");
+    require(hard_excess <= 0.01, "a joint went past its mechanical stop");
+    if (!expect_damp) {
+      require(std::abs(height - nominal_height) <= (motion == Motion::kTrotInPlace ? 0.03 : 0.02),
+              "base height off nominal");
+    }
+    if (!expect_damp && motion == Motion::kSway) {
+      require(pos_rms < 0.01, "sway position RMS error not below 1 cm");
+      require(rot_rms < 1.0, "sway orientation RMS error not below 1 degree");
+    }
+    if (!expect_damp && motion == Motion::kTrotInPlace) {
+      require(trot_height_dev <= 0.03, "trot base height left the 3 cm band");
+    }
+    if (!expect_damp && motion == Motion::kStand && use_wbc) {
+      require(foot_slip <= 0.02, "a foot moved: the stance was not held without a step");
+    }
+  }
+  const bool success = why.empty();
 
   JsonWriter w;
   w.begin_object()
       .field("scenario", scenario)
       .field("target", hw->target_name())
+      .field("controller", controller_name)
+      .field("state_source", use_wbc && base_source ? base_source->name() : "none")
       .field("seed", static_cast<long>(seed))
       .field("success", success)
+      .field("failure", why)
       .field("fell", fell)
       .field("duration_s", duration)
       .field("base_height_m", height)
@@ -338,11 +553,23 @@ int run(const Args& args) {
       .field("base_height_error_m", height - nominal_height)
       .field("base_drift_m", drift)
       .field("base_tilt_deg", tilt_deg)
+      .field("base_pos_rms_m", pos_rms)
+      .field("base_rot_rms_deg", rot_rms)
+      .field("foot_slip_max_m", foot_slip)
+      .field("trot_height_deviation_m", trot_height_dev)
       .field("joint_limit_excess_rad", soft_excess)
-      .field("joint_limit_worst", worst_joint >= 0 ? std::string(core::kJointNames[worst_joint]) : std::string())
+      .field("joint_limit_worst", worst_joint >= 0 ? std::string(core::kJointNames[worst_joint])
+                                                   : std::string())
       .field("joint_stop_excess_rad", hard_excess)
       .field("real_time_factor", duration / wall_s)
-      .field("wall_s", wall_s);
+      .field("wall_s", wall_s)
+      .field("missed_deadlines", static_cast<long>(missed_deadlines))
+      .field("sim_solver_warnings", sim_hw ? static_cast<long>(sim_hw->truth().solver_warnings()) : 0L);
+  w.key("realtime").begin_object()
+      .field("sched_fifo", rt.fifo)
+      .field("memory_locked", rt.locked)
+      .field("pinned", rt.pinned)
+      .end_object();
   w.key("can").begin_object()
       .field("frames_tx", static_cast<long>(can.frames_tx))
       .field("frames_rx", static_cast<long>(can.frames_rx))
@@ -353,16 +580,43 @@ int run(const Args& args) {
       .field("duplicate", static_cast<long>(can.duplicate))
       .field("stale", static_cast<long>(can.stale))
       .field("malformed", static_cast<long>(can.malformed))
+      .field("foreign_id", static_cast<long>(can.foreign_id))
+      .field("bus_off", static_cast<long>(can.bus_off))
+      .field("error_passive", static_cast<long>(can.error_passive))
+      .field("controller_problems", static_cast<long>(can.controller_problems))
+      .field("rx_dropped", static_cast<long>(can.rx_dropped))
+      .field("rx_budget_exhausted", static_cast<long>(can.rx_budget_exhausted))
       .field("missed_replies", static_cast<long>(can.missed_replies))
       .field("tx_queue_full", static_cast<long>(can.tx_queue_full))
       .field("clamped_fields", static_cast<long>(can.clamped_fields))
+      .field("nan_fields", static_cast<long>(can.nan_fields))
       .field("log_lines", static_cast<long>(can_log.lines_appended()))
       .field("log_lines_dropped", static_cast<long>(can_log.lines_dropped()))
       .end_object();
   w.key("latency_us").begin_object();
-  for (const Stage* s : {&rx, &control, &tx, &tick_total, &sim_step}) write_latency(w, *s);
+  for (const Stage* s : {&rx, &control, &tx, &tick_total, &wait}) write_latency(w, *s);
   w.end_object();
+  w.key("wbc_latency").begin_array();
+  for (int nc = 0; nc <= wbc::kMaxStance; ++nc) {
+    for (int which = 0; which < 2; ++which) {
+      const core::LatencyHistogram& h = which == 0 ? per_stance->wbc[nc] : per_stance->tick[nc];
+      if (h.count() == 0) continue;
+      w.begin_object()
+          .field("stage", which == 0 ? "wbc" : "tick")
+          .field("stance_feet", nc)
+          .field("samples", static_cast<long>(h.count()))
+          .field("p50_us", h.p50_ns() / 1e3)
+          .field("p99_us", h.p99_ns() / 1e3)
+          .field("max_us", h.max_ns() / 1e3)
+          .end_object();
+    }
+  }
+  w.end_array();
+  w.field("wbc_qp_failures", static_cast<long>(behaviour.qp_failures()))
+      .field("early_touchdowns", static_cast<long>(behaviour.early_touchdowns()))
+      .field("late_touchdowns", static_cast<long>(behaviour.late_touchdowns()));
   w.field("heap_allocs_in_loop", static_cast<long>(allocs_in_loop))
+      .field("heap_frees_in_loop", static_cast<long>(frees_in_loop))
       .field("alloc_hooks_linked", core::allocation_hooks_linked())
       .field("final_state", to_string(final_state));
   w.key("faults").begin_array();
@@ -373,9 +627,10 @@ int run(const Args& args) {
           .field("bus", board.buses[f.bus].interface);
     }
     w.field("detected_at_s", f.detected_at_s).field("tick", static_cast<long>(f.tick));
-    if (plan.silent_joint >= 0) {
+    if (plan.silent_joint >= 0 && f.joint == plan.silent_joint) {
       w.field("injected_at_s", plan.silent_at_s)
-          .field("detection_delay_ticks", static_cast<long>(std::lround((f.detected_at_s - plan.silent_at_s) * rate)));
+          .field("detection_delay_ticks",
+                 static_cast<long>(std::lround((f.detected_at_s - plan.silent_at_s) * rate)));
     }
     w.end_object();
   }
@@ -383,29 +638,36 @@ int run(const Args& args) {
   w.field("log_dir", log_dir).field("plot", plotted ? log_dir + "/plot.png" : std::string());
   w.end_object();
   {
-    std::FILE* f = std::fopen((log_dir + "/report.json").c_str(), "w");
-    if (f) {
-      std::fprintf(f, "%s\n", w.str().c_str());
-      std::fclose(f);
-    }
+    const std::string path = log_dir + "/report.json";
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (!f) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+    std::fprintf(f, "%s\n", w.str().c_str());
+    std::fclose(f);
   }
   if (json) {
     std::printf("%s\n", w.str().c_str());
   } else {
-    std::printf("%s: %s, final state %s, base height %.3f m (nominal %.3f), drift %.4f m\n",
-                scenario.c_str(), success ? "success" : "FAILED", to_string(final_state), height,
-                nominal_height, drift);
+    std::printf("%s: %s%s%s, final state %s, base height %.3f m (nominal %.3f), drift %.4f m\n",
+                scenario.c_str(), success ? "success" : "FAILED (", why.c_str(),
+                success ? "" : ")", to_string(final_state), height, nominal_height, drift);
+    if (tracked) {
+      std::printf("tracking RMS: base position %.4f m, orientation %.3f deg (state source %s)\n",
+                  pos_rms, rot_rms, base_source ? base_source->name() : "none");
+    }
     std::printf("real-time factor %.1f, heap allocations in loop %lu, CAN tx %lu rx %lu errors %lu\n",
                 duration / wall_s, static_cast<unsigned long>(allocs_in_loop),
                 static_cast<unsigned long>(can.frames_tx), static_cast<unsigned long>(can.frames_rx),
                 static_cast<unsigned long>(can.errors()));
-    std::printf("tick latency p50 %.1f us, p99 %.1f us, max %.1f us\n", tick_total.hist.p50_ns() / 1e3,
-                tick_total.hist.p99_ns() / 1e3, tick_total.hist.max_ns() / 1e3);
+    std::printf("tick latency p50 %.1f us, p99 %.1f us, max %.1f us\n",
+                tick_total.hist.p50_ns() / 1e3, tick_total.hist.p99_ns() / 1e3,
+                tick_total.hist.max_ns() / 1e3);
     for (const Fault& f : controller.faults()) {
       std::printf("fault: %s %s at %.4f s\n", to_string(f.kind),
-                  f.joint >= 0 ? std::string(core::kJointNames[f.joint]).c_str() : "", f.detected_at_s);
+                  f.joint >= 0 ? std::string(core::kJointNames[f.joint]).c_str() : "",
+                  f.detected_at_s);
     }
-    std::printf("log: %s%s\n", log_dir.c_str(), plotted ? "" : " (no plot: gnuplot missing or failed)");
+    std::printf("log: %s%s\n", log_dir.c_str(),
+                plotted ? "" : " (no plot: gnuplot missing or failed, see plot.err)");
   }
   return success ? 0 : 1;
 }
@@ -416,14 +678,22 @@ int verb_run(int argc, char** argv) {
   Args args("stride run",
             "The main job: the control loop on a target, with a run report (JSON, CAN log in\n"
             "candump format, CSV, plot) in a new log directory. Exit 0 when the scenario succeeds.");
-  args.option("scenario", "NAME", "what to do: stand", "stand")
+  args.option("scenario", "NAME", "what to do: stand, sway, trot_in_place", "stand")
+      .option("controller", "wbc|pd", "after the stand-up: the whole-body controller or joint PD", "wbc")
       .option("target", "sim|robot", "the hardware to run on", "sim")
       .option("duration", "SECONDS", "how long to run", "12")
       .option("seed", "N", "simulation seed (noise, drops)", "1")
       .option("start", "lying|standing", "sim: the robot's initial pose", "lying")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .option("calib", "DIR", "calibration directory", "calib/anymal_c_sim")
-      .option("fault", "SPEC", "inject a fault (repeatable): drive-silent:JOINT@SECONDS, garbage-frames")
+      .option("fault", "SPEC",
+              "sim: inject a fault (repeatable): drive-silent:JOINT@SECONDS, garbage-frames, "
+              "push:FORCEN@SECONDS")
+      .option("drop-rate", "P", "sim: probability that a drive's reply is lost", "0")
+      .option("terrain", "NAME", "sim: flat, single_pallet, double_pallet", "flat")
+      .option("pallet", "X,Y,YAW", "sim: pose of the (first) pallet")
+      .option("friction", "MU", "sim: friction coefficient between feet and terrain", "0.8")
+      .flag("realtime", "sim: also ask for the board's real-time scheduling (always on the robot)")
       .option("log-root", "DIR", "where the run's log directory is made", "logs")
       .flag("json", "print the report as JSON on stdout");
   int code = 0;

@@ -7,11 +7,21 @@ const char* validate(const BusScheduleConfig& config) {
     return "num_drives must be 1 to 3 (a bus carries up to 3 drives at 400 Hz)";
   }
   if (config.reply_timeout_ticks < 1) return "reply_timeout_ticks must be at least 1";
+  if (config.reply_can_id > CAN_SFF_MASK) {
+    return "reply_can_id must be a standard CAN ID, 0 to 0x7FF";
+  }
   for (int i = 0; i < config.num_drives; ++i) {
     const DriveConfig& d = config.drives[i];
-    if (validate_ranges(d.ranges) != nullptr) return "a drive has an invalid protocol range";
+    if (d.id == 0) return "drive IDs must be 1 to 255 (0 is no drive)";
+    if (d.id == config.reply_can_id) {
+      return "drive IDs must differ from reply_can_id (a drive would take the replies as commands)";
+    }
+    if (validate_ranges(d.ranges) != nullptr) {
+      return "every drive's protocol ranges (position, velocity, kp, kd, torque) must be finite "
+             "with min < max";
+    }
     for (int j = 0; j < i; ++j) {
-      if (config.drives[j].id == d.id) return "two drives on one bus share an ID";
+      if (config.drives[j].id == d.id) return "drive IDs on one bus must all be different";
     }
   }
   return nullptr;
@@ -21,6 +31,8 @@ const char* to_string(FrameClass c) {
   switch (c) {
     case FrameClass::kValid:
       return "valid";
+    case FrameClass::kForeignId:
+      return "foreign CAN ID (not the reply ID)";
     case FrameClass::kWrongDlc:
       return "wrong DLC";
     case FrameClass::kUnknownId:
@@ -39,6 +51,7 @@ BusSchedule::BusSchedule(const BusScheduleConfig& config) {
   if (validate(config) != nullptr) return;
   num_drives_ = config.num_drives;
   reply_timeout_ticks_ = config.reply_timeout_ticks;
+  reply_can_id_ = config.reply_can_id;
   for (int i = 0; i < num_drives_; ++i) drives_[i].config = config.drives[i];
 }
 
@@ -83,6 +96,13 @@ FrameClass BusSchedule::on_frame(const can_frame& frame, std::int64_t timestamp_
   if (frame.can_id & (CAN_ERR_FLAG | CAN_RTR_FLAG | CAN_EFF_FLAG)) {
     ++stats_.malformed;
     return FrameClass::kMalformed;
+  }
+  // Another node's traffic (or a command echoed back): its data[0] may well equal a drive's ID,
+  // so it must be rejected before data[0] is looked at. No flags are left here, so the whole
+  // can_id is the 11-bit ID (stray bits above it make it foreign too).
+  if (frame.can_id != reply_can_id_) {
+    ++stats_.foreign_id;
+    return FrameClass::kForeignId;
   }
   if (frame.can_dlc < kMinReplyDlc || frame.can_dlc > kMaxReplyDlc) {
     ++stats_.wrong_dlc;

@@ -48,7 +48,8 @@ Range read_range(const YamlReader& r, const YAML::Node& node, const std::string&
 
 DriveProtocol read_protocol(const YamlReader& r, const YAML::Node& n, const std::string& key) {
   r.expect_map(n, key,
-               {"position_rad", "velocity_rad_s", "kp", "kd", "torque_nm", "reply_timeout_ticks"});
+               {"position_rad", "velocity_rad_s", "kp", "kd", "torque_nm", "reply_timeout_ticks",
+                "reply_can_id"});
   DriveProtocol p;
   // Position, velocity and torque must be able to encode zero (hold still, no torque); gains are
   // never negative.
@@ -77,6 +78,9 @@ DriveProtocol read_protocol(const YamlReader& r, const YAML::Node& n, const std:
   p.torque_nm = signed_range("torque_nm");
   p.reply_timeout_ticks = static_cast<int>(
       r.integer_in(n["reply_timeout_ticks"], join_key(key, "reply_timeout_ticks"), 1, 100));
+  // A standard (11-bit) CAN ID: the drives send their replies on it.
+  p.reply_can_id = static_cast<std::uint32_t>(
+      r.integer_in(n["reply_can_id"], join_key(key, "reply_can_id"), 0, 0x7FF));
   return p;
 }
 
@@ -118,7 +122,18 @@ void read_buses(const YamlReader& r, const YAML::Node& n, Board& board) {
                "found \"" + joint + "\" again (already on a bus at line " +
                    std::to_string(joint_line[j]) + "); each joint must be on exactly one bus");
       }
-      const std::int64_t id = r.integer_in(e["id"], ek + ".id", 1, 0x7FF);
+      // The drive's command CAN ID, and data[0] of its replies: one byte, so not all of 0x7FF.
+      const std::int64_t id = r.integer(e["id"], ek + ".id");
+      if (id < 1 || id > 255) {
+        r.fail(e["id"], ek + ".id",
+               "found " + std::to_string(id) +
+                   "; allowed [1, 255]: MIT-mode replies carry the drive ID in one byte (data[0])");
+      }
+      if (static_cast<std::uint32_t>(id) == board.protocol.reply_can_id) {
+        r.fail(e["id"], ek + ".id",
+               "found " + std::to_string(id) + ", which is drive_protocol.reply_can_id; a drive " +
+                   "must not listen on the ID all drives reply on");
+      }
       if (const auto it = ids.find(id); it != ids.end()) {
         r.fail(e["id"], ek + ".id",
                "found " + std::to_string(id) + ", already used by " + it->second.first + " on " +

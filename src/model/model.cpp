@@ -6,6 +6,7 @@
 #include <map>
 #include <sstream>
 
+#include "stride/config/board.hpp"
 #include "stride/config/error.hpp"
 #include "stride/config/urdf.hpp"
 #include "stride/model/geometry.hpp"
@@ -192,6 +193,12 @@ ConfigVector standing_configuration(const Model& model, const JointVector& joint
   }
   q[2] = -lowest;
   return q;
+}
+
+ConfigVector nominal_standing_configuration(const Model& model, const config::Board& board) {
+  JointVector joints;
+  for (int j = 0; j < kNj; ++j) joints[j] = board.joints[j].nominal_stance_rad;
+  return standing_configuration(model, joints);
 }
 
 ConfigVector integrate(const ConfigVector& q, const TangentVector& v, double dt) {

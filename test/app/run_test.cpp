@@ -96,28 +96,43 @@ TEST(CliTest, EveryVerbHasHelpAndBadOptionsExitTwo) {
   EXPECT_NE(fault.out.find("unknown joint 'XX_KFE'"), std::string::npos) << fault.out;
 }
 
-TEST(StandScenarioTest, StandsUpAndHoldsWithoutAllocating) {
-  const Output o = run_stride("run --scenario stand --duration 12 --seed 3 --json --log-root " + log_root());
+Output run_json(const std::string& args) {
+  return run_stride("run --json --log-root " + log_root() + " " + args);
+}
+
+void expect_clean_loop(const Output& o) {
+  EXPECT_EQ(json_value(o.out, "heap_allocs_in_loop"), "0") << o.out;
+  EXPECT_EQ(json_value(o.out, "heap_frees_in_loop"), "0");
+  EXPECT_EQ(json_value(o.out, "alloc_hooks_linked"), "true");
+}
+
+TEST(StandScenarioTest, StandsUpOverCanAndHoldsWithJointPd) {
+  const Output o = run_json("--scenario stand --controller pd --duration 12 --seed 3");
   ASSERT_EQ(o.exit_code, 0) << o.out;
   EXPECT_EQ(json_value(o.out, "success"), "true");
   EXPECT_EQ(json_value(o.out, "fell"), "false");
   EXPECT_EQ(json_value(o.out, "final_state"), "STAND");
+  EXPECT_EQ(json_value(o.out, "state_source"), "none") << "joint PD needs no base state";
   EXPECT_LT(std::abs(json_number(o.out, "base_height_error_m")), 0.02) << o.out;
-  EXPECT_EQ(json_value(o.out, "heap_allocs_in_loop"), "0");
-  EXPECT_EQ(json_value(o.out, "alloc_hooks_linked"), "true");
   EXPECT_EQ(json_value(o.out, "timeouts"), "0");
-  EXPECT_LE(json_number(o.out, "joint_limit_excess_rad"), 0.0) << "standing stays inside the board's limits";
+  EXPECT_LE(json_number(o.out, "joint_limit_excess_rad"), 0.0) << "standing stays inside the limits";
+  expect_clean_loop(o);
   const std::string dir = json_value(o.out, "log_dir");
   ASSERT_TRUE(std::filesystem::exists(dir + "/can.log")) << dir;
   ASSERT_TRUE(std::filesystem::exists(dir + "/run.csv"));
+  ASSERT_TRUE(std::filesystem::exists(dir + "/report.json"));
   // candump format: (seconds.micro) ifname ID#DATA
   const std::string can = read_file(dir + "/can.log");
   EXPECT_TRUE(std::regex_search(can, std::regex(R"(^\(\d{10}\.\d{6}\) can0 [0-9A-F]{3}#[0-9A-F]{16}\n)")))
       << can.substr(0, 200);
+  // Every frame sent and received is in the log, none dropped.
+  EXPECT_EQ(json_number(o.out, "log_lines"),
+            json_number(o.out, "frames_tx") + json_number(o.out, "frames_rx"));
+  EXPECT_EQ(json_value(o.out, "log_lines_dropped"), "0");
 }
 
 TEST(StandScenarioTest, SilentDriveIsDetectedWithinThreeTicksAndDamps) {
-  const Output o = run_stride("run --scenario stand --duration 9 --json --fault drive-silent:LF_KFE@6 --log-root " + log_root());
+  const Output o = run_json("--scenario stand --duration 9 --fault drive-silent:LF_KFE@6");
   EXPECT_EQ(o.exit_code, 0) << o.out;
   EXPECT_EQ(json_value(o.out, "final_state"), "DAMP");
   EXPECT_EQ(json_value(o.out, "kind"), "drive_timeout");
@@ -126,26 +141,72 @@ TEST(StandScenarioTest, SilentDriveIsDetectedWithinThreeTicksAndDamps) {
   const double delay = json_number(o.out, "detection_delay_ticks");
   EXPECT_GE(delay, 0.0);
   EXPECT_LE(delay, 3.0) << o.out;
+  // The controlled joints settle inside their limits (the dead drive's joint is passive).
+  EXPECT_LE(json_number(o.out, "joint_limit_excess_rad"), 0.01) << o.out;
   EXPECT_LE(json_number(o.out, "joint_stop_excess_rad"), 0.01) << o.out;
-  EXPECT_EQ(json_value(o.out, "heap_allocs_in_loop"), "0");
+  expect_clean_loop(o);
 }
 
 TEST(StandScenarioTest, GarbageFramesAreCountedAndChangeNothing) {
-  const Output o = run_stride("run --scenario stand --duration 8 --json --fault garbage-frames --log-root " + log_root());
-  EXPECT_EQ(o.exit_code, 0) << o.out;
-  EXPECT_EQ(json_value(o.out, "final_state"), "STAND");
-  EXPECT_GT(json_number(o.out, "errors"), 0.0) << o.out;
-  EXPECT_LT(std::abs(json_number(o.out, "base_height_error_m")), 0.02);
+  const Output clean = run_json("--scenario stand --controller pd --duration 6 --seed 5");
+  const Output dirty =
+      run_json("--scenario stand --controller pd --duration 6 --seed 5 --fault garbage-frames");
+  EXPECT_EQ(dirty.exit_code, 0) << dirty.out;
+  EXPECT_GT(json_number(dirty.out, "errors"), 0.0) << dirty.out;
+  EXPECT_EQ(json_value(clean.out, "errors"), "0");
+  // The controller saw exactly what it sees without the garbage.
+  EXPECT_EQ(read_file(json_value(clean.out, "log_dir") + "/run.csv"),
+            read_file(json_value(dirty.out, "log_dir") + "/run.csv"));
 }
 
-TEST(StandScenarioTest, SameSeedGivesByteIdenticalLogs) {
-  const Output a = run_stride("run --duration 3 --seed 11 --json --log-root " + log_root());
-  const Output b = run_stride("run --duration 3 --seed 11 --json --log-root " + log_root());
+TEST(StandScenarioTest, SameSeedGivesByteIdenticalLogsAndAnotherSeedDoesNot) {
+  const std::string args = "--controller pd --duration 3 --drop-rate 0.02 --seed ";
+  const Output a = run_json(args + "11");
+  const Output b = run_json(args + "11");
+  const Output c = run_json(args + "12");
   const std::string da = json_value(a.out, "log_dir"), db = json_value(b.out, "log_dir");
   ASSERT_NE(da, db) << "each run gets its own directory";
   EXPECT_EQ(read_file(da + "/run.csv"), read_file(db + "/run.csv"));
   EXPECT_EQ(read_file(da + "/can.log"), read_file(db + "/can.log"));
   EXPECT_FALSE(read_file(da + "/can.log").empty());
+  EXPECT_NE(read_file(da + "/can.log"), read_file(json_value(c.out, "log_dir") + "/can.log"))
+      << "the seed drives the reply drops";
+}
+
+TEST(WbcScenarioTest, HoldsTheStanceAndRidesOutALateralPushWithoutAStep) {
+  const Output o = run_json("--scenario stand --duration 8 --fault push:80N@4");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "final_state"), "WBC");
+  EXPECT_EQ(json_value(o.out, "state_source"), "sim_truth");
+  EXPECT_LT(std::abs(json_number(o.out, "base_height_error_m")), 0.02) << o.out;
+  EXPECT_LE(json_number(o.out, "foot_slip_max_m"), 0.02) << o.out;
+  expect_clean_loop(o);
+}
+
+TEST(WbcScenarioTest, TracksTheBaseSwayWithinOneCentimetreAndOneDegree) {
+  const Output o = run_json("--scenario sway --duration 12");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_LT(json_number(o.out, "base_pos_rms_m"), 0.01) << o.out;
+  EXPECT_LT(json_number(o.out, "base_rot_rms_deg"), 1.0) << o.out;
+  EXPECT_EQ(json_value(o.out, "wbc_qp_failures"), "0");
+  expect_clean_loop(o);
+}
+
+TEST(WbcScenarioTest, TrotsInPlaceForTenSecondsWithinThreeCentimetres) {
+  const Output o = run_json("--scenario trot_in_place --duration 15");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "fell"), "false");
+  EXPECT_LE(json_number(o.out, "trot_height_deviation_m"), 0.03) << o.out;
+  // Both two- and four-foot stance phases happened and were timed.
+  EXPECT_NE(o.out.find("\"stance_feet\": 2"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("\"stance_feet\": 4"), std::string::npos);
+  expect_clean_loop(o);
+}
+
+TEST(WbcScenarioTest, RobotTargetRefusesTheWbcWithoutAnEstimator) {
+  const Output o = run_stride("run --target robot --scenario sway");
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_NE(o.out.find("no state estimator"), std::string::npos) << o.out;
 }
 
 }  // namespace

@@ -19,12 +19,14 @@ BusScheduleConfig three_drives(int timeout = 3) {
   return c;
 }
 
-can_frame reply(std::uint8_t drive, double position, std::uint8_t dlc = 6) {
+// A reply from `drive`, on the default reply CAN ID (0) unless told otherwise.
+can_frame reply(std::uint8_t drive, double position, std::uint8_t dlc = 6,
+                std::uint32_t can_id = 0x000) {
   MotorReply r;
   r.drive_id = drive;
   r.position = position;
   can_frame f;
-  encode_reply(kRanges, 0x000, r, &f);
+  encode_reply(kRanges, can_id, r, &f);
   f.can_dlc = dlc;
   return f;
 }
@@ -48,6 +50,28 @@ TEST(BusScheduleTest, ValidatesConfig) {
   EXPECT_NE(validate(c), nullptr);
   c.num_drives = 0;
   EXPECT_NE(validate(c), nullptr);
+  c = three_drives();
+  c.drives[0].id = 0;  // 0 names no drive
+  EXPECT_NE(validate(c), nullptr);
+  c = three_drives();
+  c.reply_can_id = 0x800;  // not a standard ID
+  EXPECT_NE(validate(c), nullptr);
+  c.reply_can_id = 0x7FF;
+  EXPECT_EQ(validate(c), nullptr);
+  c.reply_can_id = 0x02;  // drive 0x02 would take the replies as its commands
+  EXPECT_NE(validate(c), nullptr);
+}
+
+TEST(BusScheduleTest, ValidateMessagesSayWhatIsAllowed) {
+  BusScheduleConfig c = three_drives();
+  c.num_drives = 4;
+  EXPECT_STREQ(validate(c), "num_drives must be 1 to 3 (a bus carries up to 3 drives at 400 Hz)");
+  c = three_drives();
+  c.drives[2].id = 0x01;
+  EXPECT_STREQ(validate(c), "drive IDs on one bus must all be different");
+  c = three_drives();
+  c.reply_can_id = 0x800;
+  EXPECT_STREQ(validate(c), "reply_can_id must be a standard CAN ID, 0 to 0x7FF");
 }
 
 TEST(BusScheduleTest, StoresValidRepliesWithTickAndTimestamp) {
@@ -88,6 +112,42 @@ TEST(BusScheduleTest, CountsUnknownIds) {
   EXPECT_EQ(s.on_frame(reply(0x07, 0.0), 0), FrameClass::kUnknownId);
   EXPECT_EQ(s.stats().unknown_id, 1u);
   EXPECT_FALSE(s.on_command_sent(0x07));
+}
+
+TEST(BusScheduleTest, CountsForeignCanIdsEvenWithADriveIdInData0) {
+  BusSchedule s(three_drives());
+  s.begin_tick();
+  command_all(s);
+  // Another node on 0x001 whose first byte happens to be drive 0x01's ID: not a reply.
+  EXPECT_EQ(s.on_frame(reply(0x01, 1.0, 6, 0x001), 0), FrameClass::kForeignId);
+  // Whatever its DLC: a foreign frame is not ours to judge.
+  EXPECT_EQ(s.on_frame(reply(0x02, 1.0, 3, 0x7FF), 0), FrameClass::kForeignId);
+  // Stray bits above the 11-bit ID do not alias onto the reply ID.
+  can_frame f = reply(0x03, 1.0);
+  f.can_id = 0x800;
+  EXPECT_EQ(s.on_frame(f, 0), FrameClass::kForeignId);
+  EXPECT_EQ(s.stats().foreign_id, 3u);
+  EXPECT_EQ(s.stats().valid, 0u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_FALSE(s.latest(i).valid) << i;  // never passed on as data
+    EXPECT_FALSE(s.replied_this_tick(i)) << i;
+  }
+  // The real reply still counts (a foreign frame does not make it a duplicate).
+  EXPECT_EQ(s.on_frame(reply(0x01, 0.5), 0), FrameClass::kValid);
+  EXPECT_NEAR(s.latest(0).reply.position, 0.5, 1e-3);
+}
+
+TEST(BusScheduleTest, AcceptsRepliesOnlyOnTheConfiguredReplyId) {
+  BusScheduleConfig c = three_drives();
+  c.reply_can_id = 0x010;
+  ASSERT_EQ(validate(c), nullptr);
+  BusSchedule s(c);
+  s.begin_tick();
+  command_all(s);
+  EXPECT_EQ(s.on_frame(reply(0x01, 0.0), 0), FrameClass::kForeignId);  // on 0x000
+  EXPECT_EQ(s.on_frame(reply(0x01, 0.0, 6, 0x010), 0), FrameClass::kValid);
+  EXPECT_EQ(s.stats().foreign_id, 1u);
+  EXPECT_EQ(s.stats().valid, 1u);
 }
 
 TEST(BusScheduleTest, CountsDuplicatesAndKeepsTheFirst) {

@@ -32,7 +32,7 @@ void check(bool ok) {
 bool within(double x, double min, double max) { return x >= min && x <= max; }
 
 std::uint64_t total(const BusScheduleStats& s) {
-  return s.valid + s.wrong_dlc + s.unknown_id + s.duplicate + s.stale + s.malformed;
+  return s.valid + s.foreign_id + s.wrong_dlc + s.unknown_id + s.duplicate + s.stale + s.malformed;
 }
 
 // Layout of one 14-byte record: [control][dlc][can_id x4][data x8]. control bit 0 starts a tick,

@@ -27,6 +27,7 @@ TEST(BoardLoadTest, LoadsShippedBoard) {
   EXPECT_DOUBLE_EQ(b.protocol.position_rad.max, 12.5);
   EXPECT_DOUBLE_EQ(b.protocol.torque_nm.min, -80.0);
   EXPECT_EQ(b.protocol.reply_timeout_ticks, 3);
+  EXPECT_EQ(b.protocol.reply_can_id, 0u);
   ASSERT_EQ(b.buses.size(), 4u);
   for (int bus = 0; bus < 4; ++bus) {
     EXPECT_EQ(b.buses[bus].interface, "can" + std::to_string(bus));
@@ -212,10 +213,51 @@ TEST_F(BoardErrorTest, RejectsDuplicateCanIdOnBus) {
                       "already used by LF_HAA on can0", "unique on a bus"});
 }
 
-TEST_F(BoardErrorTest, RejectsCanIdOutOfRange) {
-  const std::string m = edit("{joint: RF_KFE, id: 3}", "{joint: RF_KFE, id: 0x800}");
-  expect_contains(m, {at(line_of(yaml_, "0x800")), "can_buses[1].drives[2].id", "found 2048",
-                      "allowed [1, 2047]"});
+TEST_F(BoardErrorTest, RejectsDriveIdAboveOneByte) {
+  // A valid 11-bit CAN ID, but the replies name the drive in data[0].
+  const std::string m = edit("{joint: RF_KFE, id: 3}", "{joint: RF_KFE, id: 0x100}");
+  expect_contains(m, {at(line_of(yaml_, "0x100")), "can_buses[1].drives[2].id", "found 256",
+                      "allowed [1, 255]", "MIT-mode replies carry the drive ID in one byte"});
+}
+
+TEST_F(BoardErrorTest, AcceptsDriveId255) {
+  yaml_ = replace_once(yaml_, "{joint: RF_KFE, id: 3}", "{joint: RF_KFE, id: 255}");
+  write_text(file(), yaml_);
+  EXPECT_EQ(load_board(dir_.path()).joints[core::joint_index("RF_KFE")].drive_id, 255u);
+}
+
+TEST_F(BoardErrorTest, RejectsDriveIdZero) {
+  const std::string m = edit("{joint: LH_HAA, id: 1}", "{joint: LH_HAA, id: 0}");
+  expect_contains(m, {at(line_of(yaml_, "{joint: LH_HAA, id: 0}")), "can_buses[2].drives[0].id",
+                      "found 0", "allowed [1, 255]"});
+}
+
+TEST_F(BoardErrorTest, RejectsMissingReplyCanId) {
+  const std::string m = edit("  reply_can_id: 0\n", "");
+  expect_contains(m, {file().string(), "drive_protocol.reply_can_id", "missing key"});
+}
+
+TEST_F(BoardErrorTest, RejectsReplyCanIdOutOfRange) {
+  const std::string m = edit("reply_can_id: 0", "reply_can_id: 0x800");
+  expect_contains(m, {at(line_of(yaml_, "reply_can_id: 0x800")), "drive_protocol.reply_can_id",
+                      "found 2048", "allowed [0, 2047]"});
+}
+
+TEST_F(BoardErrorTest, RejectsNegativeReplyCanId) {
+  const std::string m = edit("reply_can_id: 0", "reply_can_id: -1");
+  expect_contains(m, {"drive_protocol.reply_can_id", "found -1", "allowed [0, 2047]"});
+}
+
+TEST_F(BoardErrorTest, RejectsDriveIdEqualToReplyCanId) {
+  const std::string m = edit("reply_can_id: 0", "reply_can_id: 2");
+  expect_contains(m, {at(line_of(yaml_, "{joint: LF_HFE, id: 2}")), "can_buses[0].drives[1].id",
+                      "found 2", "drive_protocol.reply_can_id"});
+}
+
+TEST_F(BoardErrorTest, AcceptsNonZeroReplyCanId) {
+  yaml_ = replace_once(yaml_, "reply_can_id: 0", "reply_can_id: 0x7FF");
+  write_text(file(), yaml_);
+  EXPECT_EQ(load_board(dir_.path()).protocol.reply_can_id, 0x7FFu);
 }
 
 TEST_F(BoardErrorTest, RejectsJointOnTwoBuses) {

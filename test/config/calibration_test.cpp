@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "config_test_util.hpp"
+#include "stride/core/robot.hpp"
 
 namespace stride::config {
 namespace {
@@ -35,7 +36,13 @@ TEST(CalibrationLoadTest, LoadsShippedCalibration) {
   EXPECT_GT(c.camera_in_base.xyz[0], 0.25);
   EXPECT_NEAR(c.camera_in_base.rpy[2], -std::numbers::pi / 2, 1e-12);
   EXPECT_NEAR(c.camera_in_base.rpy[0], -110.0 * std::numbers::pi / 180.0, 1e-12);
-  for (double o : c.joint_zero_offsets_rad) EXPECT_EQ(o, 0.0);
+  // Small non-zero offsets, so that simulation runs exercise the offset path.
+  EXPECT_DOUBLE_EQ(c.joint_zero_offsets_rad[core::joint_index("LF_HAA")], 0.012);
+  EXPECT_DOUBLE_EQ(c.joint_zero_offsets_rad[core::joint_index("RH_KFE")], -0.029);
+  for (double o : c.joint_zero_offsets_rad) {
+    EXPECT_NE(o, 0.0);
+    EXPECT_LE(std::abs(o), 0.03);
+  }
 }
 
 class CalibrationErrorTest : public ::testing::Test {
@@ -135,13 +142,13 @@ TEST_F(CalibrationErrorTest, RejectsTranslationOffTheRobot) {
 }
 
 TEST_F(CalibrationErrorTest, RejectsLargeJointOffset) {
-  const std::string m = edit("joint_offsets.yaml", "  RF_KFE: 0.0", "  RF_KFE: 0.7");
+  const std::string m = edit("joint_offsets.yaml", "  RF_KFE: -0.025", "  RF_KFE: 0.7");
   expect_contains(
       m, {at("RF_KFE"), "joint_zero_offsets_rad.RF_KFE", "found 0.7", "allowed [-0.5, 0.5]"});
 }
 
 TEST_F(CalibrationErrorTest, RejectsMissingJointOffset) {
-  const std::string m = edit("joint_offsets.yaml", "  LH_HAA: 0.0\n", "");
+  const std::string m = edit("joint_offsets.yaml", "  LH_HAA: 0.005\n", "");
   expect_contains(m, {"joint_offsets.yaml", "joint_zero_offsets_rad.LH_HAA", "missing key"});
 }
 

@@ -1,6 +1,7 @@
 // Tests of the simulation target end to end: MIT command frames sent on the loopback buses'
 // controller ends, the robot in ODE, replies and the IMU read back as the control code would.
 #include "stride/sim/sim_hardware.hpp"
+#include "stride/app/protocol_ranges.hpp"
 
 #include <gtest/gtest.h>
 
@@ -8,8 +9,12 @@
 #include <cmath>
 #include <cstring>
 #include <iostream>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
+#include "sim_test_util.hpp"
+#include "stride/can/bus_schedule.hpp"
 #include "stride/can/protocol.hpp"
 #include "stride/config/board.hpp"
 #include "stride/config/calibration.hpp"
@@ -19,27 +24,32 @@
 namespace stride::sim {
 namespace {
 
-const config::Board& board() {
-  static const config::Board b = config::load_board(STRIDE_SOURCE_DIR "/boards/anymal_c");
-  return b;
-}
-
-const config::Calibration& calibration() {
-  static const config::Calibration c =
-      config::load_calibration(STRIDE_SOURCE_DIR "/calib/anymal_c_sim");
-  return c;
-}
+using test::board;
+using test::calibration;
 
 // A minimal joint-space PD "controller" speaking CAN: enter motor mode on the first tick, then
-// one impedance command per drive per tick toward the nominal stance. Records every reply frame.
+// one impedance command per drive per tick toward the nominal stance. Records every reply frame
+// and classifies each with a can::BusSchedule per bus, as the control code does.
 class PdOverCan {
  public:
   PdOverCan(SimHardware* hw, double kp, double kd) : hw_(hw), kp_(kp), kd_(kd) {
-    ranges_ = protocol_ranges(board());
+    ranges_ = app::protocol_ranges(board().protocol);
     replies_.reserve(1 << 16);
+    for (int b = 0; b < hw_->num_buses(); ++b) {
+      can::BusScheduleConfig cfg;
+      cfg.reply_can_id = board().protocol.reply_can_id;
+      cfg.reply_timeout_ticks = board().protocol.reply_timeout_ticks;
+      for (int j : board().buses[b].joints) {
+        cfg.drives[cfg.num_drives++] = {static_cast<std::uint8_t>(board().joints[j].drive_id),
+                                        ranges_};
+      }
+      EXPECT_EQ(can::validate(cfg), nullptr);
+      schedules_.emplace_back(cfg);
+    }
   }
 
   void tick(bool record) {
+    for (can::BusSchedule& s : schedules_) s.begin_tick();
     for (int j = 0; j < core::kNumJoints; ++j) {
       const config::JointConfig& jc = board().joints[j];
       can_frame f;
@@ -52,19 +62,25 @@ class PdOverCan {
         c.kd = kd_;
         can::encode_command(ranges_, jc.drive_id, c, &f);
       }
-      hw_->bus(jc.bus).send(f);
+      if (hw_->bus(jc.bus).send(f)) {
+        schedules_[jc.bus].on_command_sent(static_cast<std::uint8_t>(jc.drive_id));
+      }
     }
     hw_->wait_next_tick();
     ++ticks_;
     std::array<can_frame, 16> rx;
+    std::array<std::int64_t, 16> stamps;
     for (int b = 0; b < hw_->num_buses(); ++b) {
-      const int n = hw_->bus(b).receive(rx.data(), nullptr, static_cast<int>(rx.size()));
+      const int n = hw_->bus(b).receive(rx.data(), stamps.data(), static_cast<int>(rx.size()));
       received_ += n;
       for (int k = 0; k < n; ++k) {
         if (record) replies_.push_back(rx[k]);
         const can::ReplyResult r = can::decode_reply(ranges_, rx[k]);
         if (!r.ok()) ++bad_frames_;
-        if (r.ok() && r.reply.drive_id == 3 && b == 0) last_lf_kfe_tick_ = ticks_;
+        if (schedules_[b].on_frame(rx[k], stamps[k]) == can::FrameClass::kValid && b == 0 &&
+            r.reply.drive_id == 3) {
+          last_lf_kfe_tick_ = ticks_;
+        }
       }
     }
   }
@@ -73,11 +89,13 @@ class PdOverCan {
   std::int64_t received() const { return received_; }
   std::int64_t bad_frames() const { return bad_frames_; }
   std::int64_t last_lf_kfe_tick() const { return last_lf_kfe_tick_; }
+  const can::BusSchedule& schedule(int bus) const { return schedules_[bus]; }
 
  private:
   SimHardware* hw_;
   double kp_, kd_;
   can::ProtocolRanges ranges_{};
+  std::vector<can::BusSchedule> schedules_;
   std::vector<can_frame> replies_;
   std::int64_t ticks_ = 0, received_ = 0, bad_frames_ = 0, last_lf_kfe_tick_ = -1;
 };
@@ -165,11 +183,14 @@ TEST(SimHardwareTest, DriveDeathStopsRepliesAndTorque) {
   SimHardware hw(board(), calibration(), standing_params(), faults, 3);
   PdOverCan ctl(&hw, 200.0, 4.0);
   for (int i = 0; i < 400; ++i) ctl.tick(false);
-  // Replies stop at the first period that ends at or after 0.5 s (tick 200).
-  EXPECT_EQ(ctl.last_lf_kfe_tick(), 199);
+  // Replies go out at the start of each period: the last from the period starting at 0.4975 s,
+  // read at tick 200; none from the period starting at 0.5 s on.
+  EXPECT_EQ(ctl.last_lf_kfe_tick(), 200);
   EXPECT_EQ(hw.truth().applied_joint_torques()[lf_kfe], 0.0);
   EXPECT_TRUE(hw.drives().status(lf_kfe).dead);
-  EXPECT_EQ(ctl.received(), 400 * 12 - 201);
+  EXPECT_EQ(ctl.received(), 400 * 12 - 200);
+  EXPECT_TRUE(ctl.schedule(0).faulted(2));
+  EXPECT_FALSE(ctl.schedule(0).faulted(1));
 }
 
 TEST(SimHardwareTest, ReplyDelayShiftsReplies) {
@@ -184,17 +205,115 @@ TEST(SimHardwareTest, ReplyDelayShiftsReplies) {
   EXPECT_EQ(ctl.received(), 12);
 }
 
-TEST(SimHardwareTest, GarbageFramesAreInjected) {
+TEST(SimHardwareTest, GarbageFramesAreInjectedAndAllRejected) {
   DriveFaults faults;
   faults.garbage_frames = true;
   faults.garbage_period_ticks = 10;
   SimHardware hw(board(), calibration(), standing_params(), faults, 3);
   PdOverCan ctl(&hw, 200.0, 4.0);
-  for (int i = 0; i < 30; ++i) ctl.tick(false);
-  // 3 injections x 4 buses: wrong DLC, unknown ID, duplicate.
-  EXPECT_EQ(hw.drives().stats().garbage_sent, 12u);
-  EXPECT_EQ(ctl.received(), 30 * 12 + 12);
-  EXPECT_EQ(ctl.bad_frames(), 4);  // only the wrong-DLC ones fail the decoder itself
+  const int ticks = 10 * kGarbageKinds;
+  for (int i = 0; i < ticks; ++i) ctl.tick(false);
+  // Each kind once on each of the 4 buses.
+  EXPECT_EQ(hw.drives().stats().garbage_sent, 4u * kGarbageKinds);
+  // The error frames stop at the transport (counted as a controller problem, as on SocketCAN).
+  EXPECT_EQ(ctl.received(), ticks * 12 + 4 * (kGarbageKinds - 1));
+  // Wrong DLC, remote and extended frames fail the decoder itself; the unknown drive, the
+  // duplicate and the foreign CAN ID decode, and only the schedule can tell them apart.
+  EXPECT_EQ(ctl.bad_frames(), 4 * 3);
+  for (int b = 0; b < hw.num_buses(); ++b) {
+    EXPECT_EQ(hw.bus(b).stats().controller_problems, 1u) << b;
+    const can::BusScheduleStats& st = ctl.schedule(b).stats();
+    EXPECT_EQ(st.valid, static_cast<std::uint64_t>(ticks * 3)) << b;  // every real reply
+    EXPECT_EQ(st.wrong_dlc, 1u) << b;
+    EXPECT_EQ(st.unknown_id, 1u) << b;
+    EXPECT_EQ(st.duplicate, 1u) << b;
+    EXPECT_EQ(st.malformed, 2u) << b;  // remote, extended
+    EXPECT_EQ(st.foreign_id, 1u) << b;
+    EXPECT_EQ(st.stale, 0u) << b;
+    EXPECT_FALSE(ctl.schedule(b).any_fault()) << b;
+  }
+}
+
+TEST(SimHardwareTest, RepliesOnTheBoardsReplyCanId) {
+  config::Board b = board();
+  b.protocol.reply_can_id = 0x010;
+  SimHardware hw(b, calibration(), standing_params(), DriveFaults{}, 3);
+  const can::ProtocolRanges ranges = app::protocol_ranges(b.protocol);
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    can_frame f;
+    can::encode_command(ranges, b.joints[j].drive_id, can::MotorCommand{}, &f);
+    ASSERT_TRUE(hw.bus(b.joints[j].bus).send(f));
+  }
+  hw.wait_next_tick();
+  for (int bus = 0; bus < hw.num_buses(); ++bus) {
+    std::array<can_frame, 8> rx;
+    ASSERT_EQ(hw.bus(bus).receive(rx.data(), nullptr, 8), 3);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(rx[k].can_id, 0x010u);
+      EXPECT_EQ(rx[k].data[0], k + 1);  // the drive's ID, in polling order
+    }
+  }
+}
+
+// A real MIT drive answers about 0.2 ms after the command with its state of that moment; the
+// simulated ones reply with the state at the period's start, and the controller's
+// q = sign * q_drive + offset (with the calibration's non-zero offsets) recovers the URDF angle.
+TEST(SimHardwareTest, RepliesCarryStateAtPeriodStartWithOffsetsApplied) {
+  SimHardware hw(board(), calibration(), SimParams{}, DriveFaults{}, 11);  // lying: legs move
+  PdOverCan ctl(&hw, 100.0, 2.0);
+  ctl.tick(false);  // enter motor mode; from now the PD pulls the legs toward the stance
+  const can::ProtocolRanges ranges = app::protocol_ranges(board().protocol);
+  const double lsb = (ranges.p_max - ranges.p_min) / 65535.0;
+  double moved = 0.0;
+  for (int tick = 0; tick < 40; ++tick) {
+    const model::JointVector q_start = hw.truth().joint_positions();
+    const std::int64_t t_start = hw.now_ns();
+    ctl.tick(true);
+    const model::JointVector q_end = hw.truth().joint_positions();
+    moved = std::max(moved, (q_end - q_start).cwiseAbs().maxCoeff());
+    const std::vector<can_frame>& all = ctl.replies();
+    ASSERT_EQ(all.size(), static_cast<std::size_t>(12 * (tick + 1)));
+    for (std::size_t k = all.size() - 12; k < all.size(); ++k) {
+      const can::ReplyResult r = can::decode_reply(ranges, all[k]);
+      ASSERT_TRUE(r.ok());
+      const int bus = static_cast<int>(k - (all.size() - 12)) / 3;
+      const int j = board().buses[bus].joints[r.reply.drive_id - 1];
+      const config::JointConfig& jc = board().joints[j];
+      const double offset = calibration().joint_zero_offsets_rad[j];
+      const double q = jc.sign * r.reply.position + offset;
+      EXPECT_NEAR(q, q_start[j], lsb) << core::kJointNames[j] << " tick " << tick;
+      // Without the offset the reading would be off by more than the quantization.
+      EXPECT_GT(std::abs(jc.sign * r.reply.position - q_start[j]), 10 * lsb);
+    }
+    const can::DriveReply& latest = ctl.schedule(0).latest(0);
+    EXPECT_EQ(latest.timestamp_ns, t_start + kReplyLatencyNs);
+  }
+  // The legs did move within a period, so the start and end states are distinguishable.
+  EXPECT_GT(moved, 20 * lsb);
+}
+
+TEST(SimHardwareTest, StartUpErrorsNameTheValues) {
+  SimParams params;
+  params.step_s = 0.0007;  // 2.5 ms is not a whole number of 0.7 ms steps
+  try {
+    SimHardware hw(board(), calibration(), params, DriveFaults{}, 1);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("0.0025 s"), std::string::npos) << m;
+    EXPECT_NE(m.find("400 Hz"), std::string::npos) << m;
+    EXPECT_NE(m.find("0.0007 s"), std::string::npos) << m;
+  }
+  DriveFaults faults;
+  faults.reply_delay_ticks = 9;
+  try {
+    SimHardware hw(board(), calibration(), standing_params(), faults, 1);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("reply_delay_ticks is 9"), std::string::npos) << m;
+    EXPECT_NE(m.find("0..8"), std::string::npos) << m;
+  }
 }
 
 TEST(SimHardwareTest, ImuAtRestReadsGravity) {

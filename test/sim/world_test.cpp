@@ -6,22 +6,17 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <iostream>
+#include <stdexcept>
+#include <string>
 
-#include "stride/config/board.hpp"
+#include "sim_test_util.hpp"
 #include "stride/model/model.hpp"
 
 namespace stride::sim {
 namespace {
 
-const config::Board& board() {
-  static const config::Board b = config::load_board(STRIDE_SOURCE_DIR "/boards/anymal_c");
-  return b;
-}
-
-const model::Model& robot_model() {
-  static const model::Model m = model::build_model(board().urdf);
-  return m;
-}
+using test::board;
+using test::robot_model;
 
 TEST(SimWorldTest, TotalMassEqualsUrdf) {
   World world(board().urdf, robot_model(), SimParams{});
@@ -67,6 +62,42 @@ TEST(SimWorldTest, LyingSettlesOnBelly) {
     EXPECT_LE(q[j], board().joints[j].position_limit_rad.max) << j;
   }
   std::cout << "lying base z " << p.z() << " q " << q.transpose() << "\n";
+}
+
+// The lying settle's many resting contacts make ODE's LCP report "s <= 0" now and then; the world
+// counts those instead of printing them.
+TEST(SimWorldTest, CountsSolverWarningsInsteadOfPrintingThem) {
+  World world(board().urdf, robot_model(), SimParams{});
+  // The constructor's deliberately degenerate warm-up step is not counted.
+  EXPECT_EQ(world.solver_warnings(), 0);
+  ::testing::internal::CaptureStderr();
+  world.settle_lying();
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(err.find("ODE Message"), std::string::npos) << err;
+  // One on the ODE of Debian 12; should the settle ever stop provoking any, this check has nothing
+  // left to count and can go.
+  EXPECT_GE(world.solver_warnings(), 1);
+}
+
+TEST(SimWorldTest, RejectsBadParamsNamingTheValue) {
+  SimParams params;
+  params.max_contacts_per_pair = 7;
+  try {
+    World world(board().urdf, robot_model(), params);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("SimParams.max_contacts_per_pair is 7; allowed 1..4"), std::string::npos) << m;
+  }
+  params = SimParams{};
+  params.friction = -0.1;
+  try {
+    World world(board().urdf, robot_model(), params);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("SimParams.friction is -0.1; allowed >= 0"), std::string::npos) << m;
+  }
 }
 
 TEST(SimWorldTest, PalletIsWherePoseSays) {

@@ -29,6 +29,10 @@ class Hardware {
 
   // The target's clock, in ns: monotonic on the robot, simulated time in simulation.
   virtual std::int64_t now_ns() = 0;
+  // The clock of the CAN log's timestamps: the one the receive timestamps use, so a log reads in
+  // order (CLOCK_REALTIME on the robot, as the kernel stamps SocketCAN frames; simulated time in
+  // simulation).
+  virtual std::int64_t log_time_ns() { return now_ns(); }
 
   // Blocks until the next control period starts. On the robot: an absolute-time sleep. In
   // simulation: the world advances by one period (lockstep), the drives act on the commands sent

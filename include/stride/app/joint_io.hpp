@@ -33,10 +33,13 @@ struct JointCommand {
 struct CanCounters {
   std::uint64_t frames_tx = 0, frames_rx = 0, tx_queue_full = 0;
   std::uint64_t wrong_dlc = 0, unknown_id = 0, duplicate = 0, stale = 0, malformed = 0;
+  std::uint64_t foreign_id = 0;  // standard frames on another CAN ID than the drives' reply ID
   std::uint64_t bus_errors = 0, timeouts = 0, missed_replies = 0;
+  std::uint64_t bus_off = 0, error_passive = 0, controller_problems = 0, rx_dropped = 0;
+  std::uint64_t rx_budget_exhausted = 0;  // ticks that left frames unread on a bus
   std::uint64_t clamped_fields = 0, nan_fields = 0;
   std::uint64_t errors() const {
-    return wrong_dlc + unknown_id + duplicate + stale + malformed + bus_errors;
+    return wrong_dlc + unknown_id + duplicate + stale + malformed + foreign_id + bus_errors;
   }
 };
 
@@ -45,8 +48,11 @@ class JointIo {
   JointIo(const config::Board& board, const config::Calibration& calib, Hardware& hw,
           can::CandumpWriter* log);
 
-  // Opens a tick on every bus, then reads and classifies every frame waiting on the buses.
+  // Reads and classifies the frames waiting on the buses (at most kRxBudget per bus and tick, so a
+  // flooding node cannot stretch the tick: the rest waits), then closes each bus's window of the
+  // last tick's commands and opens this tick's.
   void receive();
+  static constexpr int kRxBudget = 48;
   const JointState& state() const { return state_; }
 
   // Sends one command to each drive (in the bus's polling order).
@@ -54,8 +60,9 @@ class JointIo {
   // Sends an enter-motor-mode (or exit) frame to every drive.
   void send_special(can::CommandKind kind);
 
-  // A joint whose drive has missed reply_timeout_ticks commanded ticks (latched), or -1.
-  int first_faulted_joint() const;
+  // Joints whose drive has missed reply_timeout_ticks commanded ticks (latched). A faulted
+  // drive's joint state is marked invalid: its last reply is no measurement of the present.
+  const std::array<bool, core::kNumJoints>& faulted() const { return faulted_; }
   CanCounters counters() const;
   std::uint64_t tick() const { return tick_; }
 
@@ -76,11 +83,12 @@ class JointIo {
   std::vector<std::array<int, can::kMaxDrivesPerBus>> bus_joints_;  // joint per drive index
   std::vector<std::string> bus_names_;
   JointState state_;
+  std::array<bool, core::kNumJoints> faulted_{};
+  std::uint64_t rx_budget_exhausted_ = 0;
   std::uint64_t tick_ = 0;
   std::uint64_t frames_tx_ = 0, frames_rx_ = 0;
   can::EncodeStats encode_stats_;
 };
 
-can::ProtocolRanges protocol_ranges(const config::Board& board);
 
 }  // namespace stride::app

@@ -23,6 +23,7 @@ class RobotHardware final : public Hardware {
   // refuses to start on this target until there is one.
   bool read_imu(ImuSample*) override { return false; }
   std::int64_t now_ns() override { return core::now_ns(); }
+  std::int64_t log_time_ns() override;
   std::int64_t wait_next_tick() override { return timer_.wait_next(); }
   const char* target_name() const override { return "robot"; }
 

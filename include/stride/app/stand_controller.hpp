@@ -16,10 +16,12 @@
 
 namespace stride::app {
 
-enum class ControlState : std::uint8_t { kInit, kStandUp, kStand, kDamp };
+// kWbc: standing, and the whole-body controller (the caller) fills the commands; the safety
+// monitor still runs first in every tick.
+enum class ControlState : std::uint8_t { kInit, kStandUp, kStand, kWbc, kDamp };
 const char* to_string(ControlState s);
 
-enum class FaultKind : std::uint8_t { kDriveTimeout, kJointLimit, kNonFinite };
+enum class FaultKind : std::uint8_t { kDriveTimeout, kJointLimit, kVelocityLimit, kNonFinite };
 const char* to_string(FaultKind k);
 
 struct Fault {
@@ -40,6 +42,11 @@ struct StandGains {
   // friction holds them, and the robot ends centimetres low, fighting itself with internal forces.
   double rise_s = 3.0;
   double limit_margin_rad = 0.05;  // beyond the board's joint limits before it is a fault
+  double velocity_margin = 1.5;    // times the board's velocity limit before it is a fault
+  // DAMP: joint damping, plus a spring that only acts beyond the joint limits (pushing back to
+  // them): the robot settles without folding a joint past its range.
+  double damp_limit_kp = 400.0;
+  double damp_guard_rad = 0.1;  // the spring starts this far inside the limits
 };
 
 class StandController {
@@ -47,16 +54,27 @@ class StandController {
   StandController(const config::Board& board, const model::Model& model, StandGains gains = {});
 
   // One control tick at time t (s since start) from the decoded joint states and the drive
-  // faults; fills the commands, and says whether to send enter-motor-mode frames instead.
-  void update(double t, const JointState& joints, int faulted_joint, std::uint64_t tick,
-              std::array<JointCommand, core::kNumJoints>& commands, bool* send_motor_mode);
+  // faults (faulted[j]: joint j's drive has timed out); fills the commands (except in kWbc), and
+  // says whether to send enter-motor-mode frames instead.
+  void update(double t, const JointState& joints, const std::array<bool, core::kNumJoints>& faulted,
+              std::uint64_t tick, std::array<JointCommand, core::kNumJoints>& commands,
+              bool* send_motor_mode);
+  // The last check of a tick: commands the caller filled (the WBC's) must be finite; otherwise
+  // DAMP, and the commands are replaced by DAMP's.
+  void check_commands(double t, std::uint64_t tick, const JointState& joints,
+                      std::array<JointCommand, core::kNumJoints>& commands);
+  // In kStand, hands the commands over to the whole-body controller (kWbc).
+  void hand_over() {
+    if (state_ == ControlState::kStand) state_ = ControlState::kWbc;
+  }
+  double standing_since_s() const { return standing_since_s_; }
 
   ControlState state() const { return state_; }
   const core::FixedVector<Fault, 8>& faults() const { return faults_; }
-  const std::array<double, core::kNumJoints>& nominal() const { return nominal_; }
 
  private:
   void trip(FaultKind kind, int joint, double t, std::uint64_t tick);
+  void damp(const JointState& joints, std::array<JointCommand, core::kNumJoints>& commands) const;
   void feed_forward(const JointState& joints, double scale,
                     std::array<JointCommand, core::kNumJoints>& commands);
   // Base-frame foot positions of joint angles q (base at the origin, level).
@@ -69,7 +87,10 @@ class StandController {
   const model::Model& model_;
   model::Data data_;
   StandGains gains_;
-  std::array<double, core::kNumJoints> nominal_{}, start_{}, lower_{}, upper_{}, torque_limit_{};
+  std::array<double, core::kNumJoints> nominal_{}, start_{}, lower_{}, upper_{}, torque_limit_{},
+      velocity_limit_{};
+  std::array<bool, core::kNumJoints> reported_{};  // joints with a fault already recorded
+  double standing_since_s_ = -1.0;
   std::array<int, core::kNumJoints> bus_of_{};
   ControlState state_ = ControlState::kInit;
   double stand_up_start_s_ = 0.0;

@@ -1,6 +1,8 @@
 // The per-bus bookkeeping of the 400 Hz exchange: which drives were commanded, which replies came
-// back, and which drives have gone quiet. Every received frame is classified (valid reply, wrong
-// DLC, unknown drive, duplicate, stale, malformed) and counted; only valid replies are stored.
+// back, and which drives have gone quiet. Every received frame is classified (valid reply, foreign
+// CAN ID, wrong DLC, unknown drive, duplicate, stale, malformed) and counted; only valid replies
+// are stored. MIT-mode drives all answer on the host's CAN ID (reply_can_id) and name themselves in
+// data[0], so a frame is a reply only if it arrives on that ID.
 // A drive that stays silent for reply_timeout_ticks commanded ticks is latched as faulted until
 // reset. Fixed size, no allocation after construction, no exceptions after construction.
 #pragma once
@@ -18,23 +20,25 @@ namespace stride::can {
 inline constexpr int kMaxDrivesPerBus = 3;
 
 struct DriveConfig {
-  std::uint8_t id = 0;  // command CAN ID, and data[0] of its replies
+  std::uint8_t id = 0;  // command CAN ID (1..255), and data[0] of its replies
   ProtocolRanges ranges{};
 };
 
 struct BusScheduleConfig {
   std::array<DriveConfig, kMaxDrivesPerBus> drives{};
   int num_drives = 0;
-  int reply_timeout_ticks = 3;  // 7.5 ms at 400 Hz
+  int reply_timeout_ticks = 3;     // 7.5 ms at 400 Hz
+  std::uint32_t reply_can_id = 0;  // the host's standard CAN ID, on which every drive answers
 };
 
-// nullptr if the config is usable, else what is wrong (a static string): drive count, duplicate
-// IDs, ranges, timeout.
+// nullptr if the config is usable, else what is wrong and what is allowed (a static string):
+// drive count, drive IDs, reply CAN ID, ranges, timeout.
 const char* validate(const BusScheduleConfig& config);
 
 enum class FrameClass : std::uint8_t {
   kValid,      // stored as the drive's latest reply
-  kWrongDlc,   // a standard data frame whose DLC is not 6, 7 or 8
+  kForeignId,  // a standard data frame on a CAN ID other than reply_can_id (whatever its data[0])
+  kWrongDlc,   // a standard data frame on reply_can_id whose DLC is not 6, 7 or 8
   kUnknownId,  // data[0] names no drive on this bus
   kDuplicate,  // a second reply from the same drive within one tick
   kStale,      // a reply from a drive that was not commanded this tick or the last
@@ -46,6 +50,7 @@ const char* to_string(FrameClass c);
 struct BusScheduleStats {
   std::uint64_t ticks = 0;
   std::uint64_t valid = 0;
+  std::uint64_t foreign_id = 0;
   std::uint64_t wrong_dlc = 0;
   std::uint64_t unknown_id = 0;
   std::uint64_t duplicate = 0;
@@ -112,6 +117,7 @@ class BusSchedule {
   std::array<Drive, kMaxDrivesPerBus> drives_{};
   int num_drives_ = 0;
   int reply_timeout_ticks_ = 3;
+  std::uint32_t reply_can_id_ = 0;
   std::uint64_t tick_ = 0;  // 0 before the first begin_tick()
   BusScheduleStats stats_;
 };

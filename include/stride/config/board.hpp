@@ -28,6 +28,9 @@ struct DriveProtocol {
   Range kd;  // N m s / rad
   Range torque_nm;
   int reply_timeout_ticks = 3;  // control ticks without a reply before the safety monitor trips
+  // The host's standard CAN ID (0..0x7FF), on which every drive sends its replies (naming itself
+  // in data[0]); no drive may have it as its own ID.
+  std::uint32_t reply_can_id = 0;
 };
 
 struct JointConfig {
@@ -38,7 +41,7 @@ struct JointConfig {
   double torque_limit_nm = 0.0;
   double nominal_stance_rad = 0.0;
   int bus = -1;                // index into Board::buses
-  std::uint32_t drive_id = 0;  // CAN ID of the drive on that bus
+  std::uint32_t drive_id = 0;  // CAN ID of the drive on that bus, 1..255 (data[0] of its replies)
 };
 
 struct CanBusConfig {
@@ -78,9 +81,10 @@ struct Board {
 };
 
 // Loads board_dir/board.yaml and the URDF it names (relative to board_dir) and checks both:
-// every key known and present, types and ranges, each joint on exactly one bus with a unique CAN
-// ID, joint limits inside the drive protocol's ranges and inside (or equal to) the URDF's limits,
-// the URDF's movable joints exactly the 12 board joints, feet links present. Throws ConfigError.
+// every key known and present, types and ranges, each joint on exactly one bus with a unique
+// drive ID (1..255, not the reply CAN ID), joint limits inside the drive protocol's ranges and
+// inside (or equal to) the URDF's limits, the URDF's movable joints exactly the 12 board joints,
+// feet links present. Throws ConfigError.
 Board load_board(const std::filesystem::path& board_dir);
 
 }  // namespace stride::config

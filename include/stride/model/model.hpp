@@ -18,6 +18,7 @@
 
 namespace stride::config {
 struct UrdfRobot;
+struct Board;
 }
 
 namespace stride::model {
@@ -89,6 +90,10 @@ Model build_model(const config::UrdfRobot& urdf);
 // A configuration with the base level at the origin in x, y and the given joint angles, raised so
 // that the lowest foot touches z = 0 (its sphere, not its centre): the standing pose on flat ground.
 ConfigVector standing_configuration(const Model& model, const JointVector& joints);
+
+// The board's nominal stance (its joints' nominal_stance_rad) on flat ground: the standing
+// configuration every module starts from (stand-up target, the NLP's single rigid body, the sim).
+ConfigVector nominal_standing_configuration(const Model& model, const config::Board& board);
 
 // q (+) v * dt on the configuration manifold (the base integrates its body-frame twist exactly
 // with the SE(3) exponential); used by tests, the simulator's reference and the planners.

@@ -1,8 +1,14 @@
 // The twelve simulated MIT-mode joint drives: each listens on its bus's drive end of a
 // can::LoopbackBus, keeps the latest impedance command, produces its torque at every physics
-// substep and answers every command frame with a quantized reply, exactly as the real drives do
-// on SocketCAN. Fault injection (reply delay, drops, drive death, garbage frames) is deterministic
-// (seeded). Fixed-size: nothing allocates after construction.
+// substep and answers every command frame with a quantized reply on the host's CAN ID
+// (board.protocol.reply_can_id), its own ID in data[0], as the MIT firmware does. What is modelled
+// of the timing: a real drive answers about 0.2 ms after the command with its state at that
+// moment, so the simulator sends the replies at the start of each control period (before the
+// physics substeps), with the joint state at that instant, stamped 0.2 ms after the period
+// starts; the controller reads them at its next tick. Not modelled: bus arbitration and transfer
+// time, encoder latency and filtering, the current loop (the torque is the commanded impedance
+// law, clamped, applied at once). Fault injection (reply delay, drops, drive death, garbage
+// frames) is deterministic (seeded). Fixed-size: nothing allocates after construction.
 #pragma once
 
 #include <array>
@@ -18,8 +24,9 @@
 
 namespace stride::sim {
 
-// Drives answer on this CAN ID (the host's), with their own ID in data[0].
-inline constexpr std::uint32_t kReplyCanId = 0;
+// Bus time from the start of a control period (when the commands are taken) to the replies:
+// what an MIT drive takes to answer a command.
+inline constexpr std::int64_t kReplyLatencyNs = 200'000;
 
 struct DriveFaults {
   int reply_delay_ticks = 0;     // replies leave this many control periods late (0..8)
@@ -31,14 +38,20 @@ struct DriveFaults {
     a.fill(std::numeric_limits<double>::infinity());
     return a;
   }();
-  // Every garbage_period_ticks periods, one garbage frame on every bus, cycling through a reply
-  // with a wrong DLC, a reply from an unknown drive ID and a duplicate of a valid reply.
+  // Every garbage_period_ticks periods, one garbage frame on every bus that carried a reply in
+  // that period, cycling through kGarbageKinds kinds: a wrong DLC, an unknown drive ID in
+  // data[0], an exact duplicate (sent after the real reply), an error frame (CAN_ERR_FLAG, a
+  // controller RX warning: the transport counts it and never returns it), a remote frame
+  // (CAN_RTR_FLAG), an extended-ID frame (CAN_EFF_FLAG) and a frame on a foreign standard CAN ID
+  // whose data[0] is the real drive's ID. All but the error frame are the last real reply with
+  // only that one thing changed, so nothing else can give them away; a can::BusSchedule rejects
+  // every one that reaches it.
   bool garbage_frames = false;
-  int garbage_period_ticks = 20;
+  int garbage_period_ticks = 20;  // >= 1
 };
 
-// board.protocol as the codec's ranges.
-can::ProtocolRanges protocol_ranges(const config::Board& board);
+inline constexpr int kGarbageKinds = 7;
+
 
 // What one drive has, for tests and reports.
 struct DriveStatus {
@@ -59,6 +72,7 @@ struct DriveStats {
 class Drives {
  public:
   // `buses` are the board's buses in order (board.buses.size() of them). Allocates here only.
+  // Throws std::invalid_argument naming the value if the board or the faults are out of range.
   Drives(const config::Board& board, const config::Calibration& calibration,
          const DriveFaults& faults, std::uint64_t seed, can::LoopbackBus* const* buses);
 
@@ -67,8 +81,9 @@ class Drives {
   // At every physics substep: the torques (URDF sign, kJointNames order) for the joint state.
   void compute_torques(const model::JointVector& q_urdf, const model::JointVector& qd_urdf,
                        double time_s, model::JointVector* tau_urdf);
-  // End of the period: one reply per command frame received this period (after the fault model),
-  // with the drive's position, velocity and torque now, quantized by the codec.
+  // Right after consume_commands(), before the substeps: one reply per command frame received
+  // (after the fault model), with the drive's position, velocity and torque now (the torque is
+  // the one applied at the last substep), quantized by the codec; then the garbage frames.
   void send_replies(const model::JointVector& q_urdf, const model::JointVector& qd_urdf,
                     double time_s);
 
@@ -88,6 +103,7 @@ class Drives {
   void push_pending(const can_frame& frame, int bus);
 
   can::ProtocolRanges ranges_;
+  std::uint32_t reply_can_id_ = 0;
   DriveFaults faults_;
   std::array<int, core::kNumJoints> sign_{};
   std::array<double, core::kNumJoints> offset_{};
@@ -100,7 +116,8 @@ class Drives {
   int num_buses_ = 0;
   std::array<DriveStatus, core::kNumJoints> status_{};
   std::array<can_frame, kMaxBuses> last_reply_{};
-  std::array<bool, kMaxBuses> has_last_reply_{};
+  std::array<bool, kMaxBuses> replied_this_tick_{};         // a reply went out on the bus this tick
+  std::array<std::uint8_t, kMaxBuses> unknown_drive_id_{};  // an ID no drive on the bus has
   std::array<Pending, kMaxPending> pending_{};
   int pending_head_ = 0, pending_size_ = 0;
   std::uint64_t tick_ = 0;

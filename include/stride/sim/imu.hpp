@@ -1,6 +1,9 @@
 // The simulated IMU: angular rate and specific force of the base at the IMU's mounting
 // (calibration imu_in_base), from the ODE ground truth, with the board's white noise and bias
-// random walk (Kalibr densities), seeded so that runs repeat. Allocation-free after construction.
+// random walk (Kalibr densities), seeded so that runs repeat. The normal deviates come from a
+// Box-Muller transform over std::mt19937_64, whose output the standard specifies (unlike
+// std::normal_distribution's algorithm, which differs between standard libraries), so a seed gives
+// the same noise with any library whose log/sin/cos agree. Allocation-free after construction.
 #pragma once
 
 #include <Eigen/Core>
@@ -33,6 +36,7 @@ class Imu {
 
  private:
   Eigen::Vector3d imu_velocity_world(const World& world) const;
+  double gaussian();  // one N(0, 1) deviate
   Eigen::Vector3d gaussian3();
 
   config::ImuConfig noise_;
@@ -42,7 +46,8 @@ class Imu {
   Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d accel_bias_ = Eigen::Vector3d::Zero();
   std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
+  double spare_ = 0.0;  // Box-Muller makes deviates in pairs: the second, if not yet used
+  bool has_spare_ = false;
 };
 
 }  // namespace stride::sim

@@ -21,7 +21,8 @@ namespace stride::sim {
 class SimHardware final : public app::Hardware {
  public:
   // The seed feeds the drive fault model (seed) and the IMU noise (a value derived from it).
-  // Throws std::invalid_argument if the control period is not a whole number of physics steps.
+  // Throws std::invalid_argument (naming the values) if the control period is not a whole number
+  // of physics steps, or the board or faults are out of the simulator's range.
   SimHardware(const config::Board& board, const config::Calibration& calibration,
               const SimParams& params, const DriveFaults& faults, std::uint64_t seed);
   ~SimHardware() override;
@@ -30,12 +31,16 @@ class SimHardware final : public app::Hardware {
   can::Transport& bus(int index) override { return buses_[index]->controller_end(); }
   bool read_imu(app::ImuSample* out) override;
   std::int64_t now_ns() override { return tick_ * period_ns_; }
-  // One control period: drives take the commands sent, physics substeps with the drives'
-  // torques, drives reply (bus clocks at the period's end), one IMU sample. Returns 0.
+  // One control period: the drives take the commands sent and reply at once with the joint state
+  // at the period's start (stamped kReplyLatencyNs later), physics substeps with the drives'
+  // torques, then the bus clocks move to the period's end and one IMU sample is taken there.
+  // The controller thus reads joint states one period old, as from real MIT drives. Returns 0.
   std::int64_t wait_next_tick() override;
   const char* target_name() const override { return "sim"; }
 
   const World& truth() const { return *world_; }
+  // A push on the base: `force_world` from t_start for `duration` seconds (simulated time).
+  void schedule_push(double t_start, const Eigen::Vector3d& force_world, double duration);
   const Drives& drives() const { return *drives_; }
   // The loopback bus itself (both ends), e.g. for a test that injects frames.
   can::LoopbackBus& loopback(int index) { return *buses_[index]; }
@@ -53,6 +58,8 @@ class SimHardware final : public app::Hardware {
   std::unique_ptr<Imu> imu_;
   app::ImuSample imu_sample_;
   bool imu_fresh_ = false;
+  double push_start_s_ = 0.0, push_end_s_ = -1.0;
+  Eigen::Vector3d push_force_ = Eigen::Vector3d::Zero();
   std::int64_t tick_ = 0;
   std::int64_t period_ns_ = 0;
   int substeps_ = 0;

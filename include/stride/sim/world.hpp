@@ -61,7 +61,9 @@ struct FootContact {
 class World {
  public:
   // Builds the world; the robot is placed at the neutral configuration (q = 0, base at 1 m height)
-  // until set_state() or settle_lying() moves it. Allocates; call before the loop.
+  // until set_state() or settle_lying() moves it. Allocates; call before the loop. Throws
+  // std::invalid_argument naming the value if a SimParams field or a body's mass is out of range.
+  // While any World exists, ODE's message handler is the simulator's (see solver_warnings()).
   World(const config::UrdfRobot& urdf, const model::Model& model, const SimParams& params);
   ~World();
   World(const World&) = delete;
@@ -78,6 +80,8 @@ class World {
   // Torques for the next steps, in URDF joint sign convention, kJointNames order. They stay
   // applied until changed.
   void apply_joint_torques(const model::JointVector& tau);
+  // An external force on the base's centre of mass (a push), held until changed.
+  void apply_base_force(const Eigen::Vector3d& force_world);
   // One physics step of params.step_s: collision, dWorldStep, contact bookkeeping.
   void step();
 
@@ -106,6 +110,10 @@ class World {
   const std::array<FootContact, model::kNumFeet>& foot_contacts() const { return feet_; }
   // Contact points created in the last step (all robot geoms, not only feet).
   int num_contacts() const { return num_contacts_; }
+  // ODE LCP messages ("LCP internal error, s <= 0") raised by this world's steps, settle_lying()
+  // included: the solver recovers from them, so they are counted here instead of printed (the
+  // lying settle's many resting contacts produce some routinely). ODE errors still print.
+  int solver_warnings() const { return solver_warnings_; }
   // Sum of the ODE bodies' masses.
   double total_mass() const;
   // Height of the terrain surface (top of the highest box or the ground) at world (x, y), by a
@@ -124,9 +132,11 @@ class World {
   model::Model model_;
   SimParams params_;
   model::JointVector tau_ = model::JointVector::Zero();
+  Eigen::Vector3d base_force_ = Eigen::Vector3d::Zero();
   std::array<FootContact, model::kNumFeet> feet_{};
   std::array<double, model::kNumFeet> foot_radius_{};
   int num_contacts_ = 0;
+  int solver_warnings_ = 0;
   double time_s_ = 0.0;
   std::int64_t steps_ = 0;
 };

@@ -1,0 +1,74 @@
+// The whole-body-controlled behaviours after the stand-up: hold the stance (and ride out pushes),
+// sway the base (0.5 Hz, 5 cm lateral, 10 degrees yaw) and trot in place with analytic swing
+// trajectories. Each tick it builds the WBC reference from the motion, runs the contact state
+// machine (planned schedule, early and late touchdown from foot height, foot velocity and the
+// knee torque residual), calls the WBC, and turns its accelerations and torques into MIT-mode
+// commands: feed-forward torque plus low joint PD gains around the integrated accelerations.
+#pragma once
+
+#include <array>
+
+#include "stride/app/joint_io.hpp"
+#include "stride/estimator/base_state.hpp"
+#include "stride/model/model.hpp"
+#include "stride/wbc/whole_body_controller.hpp"
+
+namespace stride::app {
+
+enum class Motion : std::uint8_t { kStand, kSway, kTrotInPlace };
+
+struct WbcBehaviourParams {
+  double joint_kp = 15.0, joint_kd = 1.0;  // the low PD around the integrated accelerations
+  double sway_hz = 0.5, sway_amplitude_m = 0.05, sway_yaw_deg = 10.0, sway_ramp_s = 2.0;
+  double trot_swing_s = 0.3, trot_stance_s = 0.1, trot_height_m = 0.08, trot_start_s = 1.0;
+  double touchdown_height_m = 0.01;  // foot sphere bottom above ground counting as contact
+  double late_extension_m = 0.04;    // how far below the plan a late foot reaches for the ground
+  double torque_residual_nm = 6.0;   // KFE torque beyond the WBC's that signals a touchdown
+};
+
+enum class ContactPhase : std::uint8_t { kStance, kSwing, kLate };
+
+class WbcBehaviour {
+ public:
+  WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_params, Motion motion,
+               const WbcBehaviourParams& params = {});
+
+  // Takes the reference origin (position, yaw, feet) from the current state.
+  void start(double t, const estimator::BaseState& base, const JointState& joints);
+  // One tick: fills the joint commands. dt is the control period.
+  void update(double t, double dt, const estimator::BaseState& base, const JointState& joints,
+              std::array<JointCommand, core::kNumJoints>& commands);
+
+  const wbc::WbcOutput& output() const { return last_; }
+  const wbc::WbcReference& reference() const { return ref_; }
+  // Tracking errors of the last tick: base position (m) and orientation (deg) against the
+  // reference.
+  double position_error_m() const { return pos_err_; }
+  double rotation_error_deg() const { return rot_err_deg_; }
+  int stance_feet() const { return last_.stance_feet; }
+  std::uint64_t early_touchdowns() const { return early_; }
+  std::uint64_t late_touchdowns() const { return late_; }
+  std::uint64_t qp_failures() const { return qp_failures_; }
+
+ private:
+  void reference_at(double t);
+  void contacts(double t, const JointState& joints);
+  model::ConfigVector q_of(const estimator::BaseState& base, const JointState& joints) const;
+
+  const model::Model& model_;
+  wbc::WholeBodyController controller_;
+  Motion motion_;
+  WbcBehaviourParams p_;
+  wbc::WbcReference ref_;
+  wbc::WbcOutput last_;
+  double t0_ = 0.0, yaw0_ = 0.0, height_ = 0.0;
+  Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
+  std::array<Eigen::Vector3d, model::kNumFeet> feet0_{};
+  std::array<ContactPhase, model::kNumFeet> phase_{};
+  std::array<double, model::kNumFeet> late_since_{};
+  model::JointVector tau_cmd_ = model::JointVector::Zero();
+  double pos_err_ = 0.0, rot_err_deg_ = 0.0;
+  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0;
+};
+
+}  // namespace stride::app

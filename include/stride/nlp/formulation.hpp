@@ -1,0 +1,167 @@
+// The trajectory optimization problem of the paper (TOWR's phase-based formulation with the
+// analytic costs and terrain constraints of section III-A) as a plain NLP: variables with bounds,
+// constraints with bounds, a cost, and their analytic derivatives with a sparsity pattern
+// computed once at construction. No solver here (nlp/solver.hpp wraps Ipopt around it).
+//
+// Variables (the paper's count N = 12 T/dt + 20 S + 120, plus 2 S with phase timing):
+//   base: cubic Hermite nodes every dt, each the CoM position and its velocity (6) and the
+//     orientation as Euler ZYX angles (roll, pitch, yaw) and their rates (6);
+//   feet, per foot: one position per stance (3, fixed through the stance) and one swing apex per
+//     swing (x, y, z, vx, vy: the z rate is zero at the apex);
+//   forces, per foot: 3 Hermite polynomials per stance; the nodes between them (force and rate,
+//     6) are variables, the nodes at a lift-off or touch-down are zero (no force in swing), the
+//     nodes at t = 0 and t = T are variables;
+//   timing (variant kFull): per foot, the switch times between its phases (2 per step), bounded
+//     to a window about the gait's nominal times (this is the "phase durations" of the paper with
+//     their sum equal to the horizon built in; see formulation.cpp for why switch times).
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "stride/terrain/height_map.hpp"
+
+namespace stride::config {
+struct Board;
+}
+
+namespace stride::nlp {
+
+inline constexpr int kNumFeet = 4;  // LF, RF, LH, RH
+
+enum class Gait { kTrot, kWalk };
+enum class Variant { kFull, kFixPhases, kFixFeet };  // full; phases fixed; phases and feet fixed
+
+const char* gait_name(Gait gait);
+const char* variant_name(Variant variant);  // "full", "no_phase", "no_phase_feet"
+
+// The single rigid body and its legs' reach, from the robot model at its nominal stance.
+struct RobotParams {
+  double mass = 30.0;
+  Eigen::Matrix3d inertia = Eigen::Matrix3d::Identity();  // about the CoM, base axes
+  Eigen::Vector3d com_in_base = Eigen::Vector3d::Zero();
+  // Nominal contact point of each foot relative to the CoM in base axes: the kinematic box centre.
+  std::array<Eigen::Vector3d, kNumFeet> nominal_foot{};
+  Eigen::Vector3d box_half = Eigen::Vector3d(0.20, 0.10, 0.12);  // box half extents, m
+  double max_force = 1000.0;  // N, per foot
+  double friction = 0.5;      // pyramid coefficient (the simulator's Coulomb coefficient is 0.8)
+  double com_height() const { return -0.25 * (nominal_foot[0].z() + nominal_foot[1].z() + nominal_foot[2].z() + nominal_foot[3].z()); }
+};
+
+// From the board's URDF: model::composite_inertia at the nominal stance for mass and inertia, the
+// feet's contact points (the sphere's bottom) at that stance for the box centres.
+RobotParams robot_params_from_board(const config::Board& board);
+
+// Each weight 0 switches its cost off.
+struct CostWeights {
+  double base_z_velocity = 0.0;  // int (zdot^2 + wd zddot^2)
+  double base_angular_velocity = 0.0;  // int sum over Euler rates (rate^2 + wd acc^2)
+  double force = 0.0;            // int (f_x^2 + f_y^2 + wd (fdot_x^2 + fdot_y^2)) over stances
+  double normal_force = 0.0;     // int ((f_z - f_des)^2 + wd fdot_z^2) over stances
+  double edge = 0.0;             // sum over footholds of the Gaussian step-edge penalty
+  double swing_height = 0.0;     // sum over apexes of (z - mean neighbouring stance z - c)^2
+  double derivative_weight = 0.05;  // wd, for all integral costs
+  double edge_sigma = 0.03;         // m
+  bool any() const {
+    return base_z_velocity > 0 || base_angular_velocity > 0 || force > 0 || normal_force > 0 ||
+           edge > 0 || swing_height > 0;
+  }
+};
+
+// The weights of the "with costs" rows: chosen so the costs are O(1..100) at the heuristic, below
+// the constraints' scale (they shape the solution, the constraints keep it feasible).
+CostWeights default_costs();
+
+struct ProblemSpec {
+  Gait gait = Gait::kTrot;
+  terrain::TerrainKind env = terrain::TerrainKind::kFlat;
+  double horizon = 3.5;  // s
+  int steps = 14;        // swings over all feet
+  double dt = 0.1;       // base node spacing and dynamics collocation
+  Variant variant = Variant::kFull;
+  CostWeights costs;     // all zero: the feasibility problem of TOWR
+  double base_clearance = 0.30;   // CoM above each foot, m
+  double swing_clearance = 0.05;  // apex above both neighbouring footholds, m
+  double stand_time = 0.3;        // all four feet down at the start and at the end, s
+  double timing_window = 0.10;    // switch times within this of their nominal values, s
+};
+
+// The flat-ground trot (14 steps, 3.5 s) and the pallet walk (16 steps, 5.5 s) of the paper.
+ProblemSpec flat_spec();
+ProblemSpec pallet_spec(terrain::TerrainKind env);
+
+// Start and goal of the CoM in the world: (x, y, yaw); heights follow the terrain.
+struct Task {
+  Eigen::Vector3d start = Eigen::Vector3d::Zero();
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();
+};
+
+// A named range of constraint rows (for tests and reports).
+struct Block {
+  std::string name;
+  int first = 0;
+  int count = 0;
+};
+
+// The planned motion at one instant.
+struct State {
+  Eigen::Vector3d com, com_velocity, euler, euler_rate, angular_velocity;  // world frame
+  std::array<Eigen::Vector3d, kNumFeet> foot{}, force{};
+  std::array<bool, kNumFeet> contact{};
+};
+
+class Formulation {
+ public:
+  Formulation(const ProblemSpec& spec, const RobotParams& robot, const terrain::HeightMap& map);
+  ~Formulation();
+  Formulation(const Formulation&) = delete;
+  Formulation& operator=(const Formulation&) = delete;
+
+  const ProblemSpec& spec() const;
+  const RobotParams& robot() const;
+  const terrain::HeightMap& terrain() const;
+
+  int num_variables() const;
+  int num_constraints() const;
+  int jacobian_nonzeros() const;
+  // Variables by category: base, feet, forces, timing.
+  std::array<int, 4> variable_counts() const;
+  const std::vector<Block>& constraint_blocks() const;
+
+  // New start and goal: moves the bounds of the initial and final state (and in kFixFeet the
+  // fixed footholds). Does not allocate.
+  void set_task(const Task& task);
+  const Task& task() const;
+
+  const Eigen::VectorXd& x_lower() const;
+  const Eigen::VectorXd& x_upper() const;
+  const Eigen::VectorXd& g_lower() const;
+  const Eigen::VectorXd& g_upper() const;
+
+  // The paper's heuristic initial guess for the current task.
+  void heuristic(Eigen::Ref<Eigen::VectorXd> x) const;
+
+  double cost(const double* x);
+  void cost_gradient(const double* x, double* grad);
+  int num_cost_terms() const;
+  std::string cost_term_name(int term) const;
+  // One weighted cost term and (if grad) its gradient, added into grad.
+  double cost_term(int term, const double* x, double* grad);
+
+  void constraints(const double* x, double* g);
+  void jacobian_structure(int* rows, int* cols) const;
+  void jacobian_values(const double* x, double* values);
+
+  // Largest violation of a constraint or variable bound.
+  double max_violation(const double* x);
+  State sample(const double* x, double t);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace stride::nlp

@@ -1,0 +1,28 @@
+// The paper's scenarios as tasks: the command line's (X, Y, YAW) turned into a start and a goal
+// in the world, with the supported task space checked.
+//   flat: the start relative to the goal (the goal at the origin, heading 0); |(X, Y)| <= 1.5 m,
+//     |Y| <= 0.75 m, |YAW| <= 30 deg.
+//   single_pallet / double_pallet: X is the distance back from the first step's edge (-1.5 to
+//     -0.5 m), Y the lateral offset from the goal (+-0.75 m), YAW the heading relative to the
+//     pallet's (+-30 deg), as in the paper's experiments. The goal is on top of the (last) box,
+//     heading along the pallet: the single pallet's centre; on the double pallet 0.45 m beyond the
+//     second box's step edge (pallet x = 0.25 m), so that the hind feet stand 0.13 m past it.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "stride/nlp/formulation.hpp"
+#include "stride/terrain/height_map.hpp"
+
+namespace stride::nlp {
+
+inline constexpr double kMaxYaw = 0.5235987755982988;  // 30 deg
+
+// Throws std::invalid_argument naming the component, its value and the allowed range.
+Task scenario_task(terrain::TerrainKind env, const Eigen::Vector3d& xyyaw,
+                   const terrain::PalletPose& pallet);
+
+// The goal's position along the pallet's x, in the pallet frame.
+double pallet_goal_u(terrain::TerrainKind env);
+
+}  // namespace stride::nlp

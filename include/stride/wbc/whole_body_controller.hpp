@@ -1,0 +1,105 @@
+// The 400 Hz whole-body controller: a hierarchy of three QPs over x = [generalized accelerations
+// (18), contact forces (3 per stance foot)], each solved in the null space of the levels above
+// (Bellicoso et al. 2016 style), with every inequality of level 1 kept as a hard constraint in
+// the levels below, so a lower level can never buy its objective with an infeasible torque or
+// force.
+//   1. floating-base equations of motion, stance feet do not accelerate; torque limits, friction
+//      pyramid and unilateral normal force;
+//   2. base linear and angular acceleration (PD on the reference plus its feed-forward) and
+//      swing-foot acceleration;
+//   3. contact forces toward the reference forces (or toward small forces when there are none).
+// Torques follow from the joint rows of the equations of motion. Sizes are fixed for the worst
+// case (4 stance feet); everything is allocated in the constructor (WbcData), nothing in update().
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+
+#include "stride/model/data.hpp"
+#include "stride/model/model.hpp"
+
+namespace stride::wbc {
+
+inline constexpr int kMaxStance = 4;
+inline constexpr int kMaxVars = model::kNv + 3 * kMaxStance;                    // 30
+inline constexpr int kMaxEq1 = 6 + 3 * kMaxStance;                              // 18
+inline constexpr int kMaxIneq = 2 * model::kNj + 6 * kMaxStance;  // 48: torque bounds, fz bounds, pyramid
+inline constexpr int kNullDim = model::kNj;  // dimension left after level 1: always 12
+
+// Eigen's fixed-size vectors are not zeroed by value-initialization: an array of them is.
+using FootVectors = std::array<Eigen::Vector3d, model::kNumFeet>;
+inline FootVectors zero_feet() {
+  FootVectors f;
+  f.fill(Eigen::Vector3d::Zero());
+  return f;
+}
+
+// What to track, in the world frame.
+struct WbcReference {
+  Eigen::Vector3d base_position = Eigen::Vector3d::Zero();
+  Eigen::Vector3d base_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d base_acceleration = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d base_rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d base_angular_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d base_angular_acceleration = Eigen::Vector3d::Zero();
+  std::array<bool, model::kNumFeet> stance{true, true, true, true};
+  FootVectors foot_position = zero_feet();  // swing feet
+  FootVectors foot_velocity = zero_feet();
+  FootVectors foot_acceleration = zero_feet();
+  FootVectors force = zero_feet();  // stance feet, force on the robot
+  bool has_forces = false;
+};
+
+struct WbcParams {
+  double kp_base_linear = 400.0, kd_base_linear = 40.0;    // 1/s^2, 1/s
+  double kp_base_angular = 400.0, kd_base_angular = 40.0;
+  double kp_swing = 900.0, kd_swing = 60.0;
+  double friction = 0.6;       // friction pyramid coefficient (below the simulator's 0.8)
+  double min_normal_force = 5.0;   // N
+  double max_normal_force = 500.0;  // N
+  model::JointVector torque_limit = model::JointVector::Constant(40.0);
+  double regularization = 1e-9;  // relative to each level's scale: keeps its QP strictly convex
+  // Slipping: a stance foot faster than this (m/s) has its force bound lowered.
+  double slip_velocity = 0.15;
+  int max_qp_iterations = 60;  // working-set changes per QP: bounds the worst case
+};
+
+enum class QpOutcome : std::uint8_t { kOptimal, kCapped, kInfeasible, kError };
+const char* to_string(QpOutcome o);
+
+struct WbcOutput {
+  model::TangentVector qdd = model::TangentVector::Zero();
+  FootVectors force = zero_feet();  // world, on the robot (zero in swing)
+  model::JointVector tau = model::JointVector::Zero();
+  std::array<QpOutcome, 3> level{};
+  std::array<int, 3> iterations{};
+  int stance_feet = 0;
+  bool ok() const;
+};
+
+struct WbcWorkspace;  // the QP solvers and fixed-size matrices, kept out of this header
+
+class WholeBodyController {
+ public:
+  WholeBodyController(const model::Model& model, const WbcParams& params);
+  ~WholeBodyController();
+  WholeBodyController(const WholeBodyController&) = delete;
+  WholeBodyController& operator=(const WholeBodyController&) = delete;
+
+  // One tick from the measured state (q, v in the model's conventions) and the reference.
+  const WbcOutput& update(const model::ConfigVector& q, const model::TangentVector& v,
+                          const WbcReference& ref);
+
+  const model::Data& data() const { return data_; }
+  WbcParams& params() { return params_; }
+
+ private:
+  const model::Model& model_;
+  WbcParams params_;
+  model::Data data_;
+  std::unique_ptr<WbcWorkspace> ws_;
+  WbcOutput out_;
+};
+
+}  // namespace stride::wbc

@@ -1,0 +1,163 @@
+// stride bench nlp: the paper's Table I on this machine. For each variant (full, phases fixed,
+// phases and feet fixed), terrain (flat trot; pallet walk on the single pallet) and with or
+// without costs: the first-iteration and mean per-iteration time over 100 Ipopt iterations
+// (tolerances set unreachable so that all 100 run), then a whole solve from the heuristic with
+// the normal tolerances. Then the convergence rate over sampled flat-ground tasks. Reports only.
+#include <cstdio>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "stride/app/cli.hpp"
+#include "stride/app/json.hpp"
+#include "stride/config/board.hpp"
+#include "stride/nlp/formulation.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
+
+namespace stride::app {
+namespace {
+
+struct Row {
+  std::string variant, env;
+  bool costs = false;
+  int variables = 0, timed_iterations = 0, iterations = 0;
+  double first_iter_ms = 0, mean_iter_ms = 0, solve_ms = 0;
+  std::string status;
+};
+
+// The paper's Table I (i7-7500U): first / mean per-iteration ms, flat and pallets.
+struct PaperRow {
+  const char* variant;
+  double flat_first, flat_mean, pallet_first, pallet_mean;
+};
+constexpr PaperRow kPaper[] = {{"full", 315, 156, 843, 417},
+                               {"no_phase", 210, 69, 385, 117},
+                               {"no_phase_feet", 282, 84, 534, 177}};
+
+}  // namespace
+
+int bench_nlp(const Args& args) {
+  const std::string board_dir = args.has("board") ? args.get("board") : "boards/anymal_c";
+  const config::Board board = config::load_board(resolve_data_path(board_dir));
+  const nlp::RobotParams robot = nlp::robot_params_from_board(board);
+  const int tasks = args.has("tasks") ? static_cast<int>(args.get_int("tasks", 0, 10000)) : 50;
+  const bool json = args.flag_set("json");
+  const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+  std::vector<Row> rows;
+  for (nlp::Variant variant : {nlp::Variant::kFull, nlp::Variant::kFixPhases, nlp::Variant::kFixFeet}) {
+    for (int e = 0; e < 2; ++e) {
+      const terrain::TerrainKind env = e == 0 ? terrain::TerrainKind::kFlat : terrain::TerrainKind::kSinglePallet;
+      for (bool costs : {false, true}) {
+        nlp::ProblemSpec spec = e == 0 ? nlp::flat_spec() : nlp::pallet_spec(env);
+        spec.variant = variant;
+        if (costs) {
+          spec.costs = nlp::default_costs();
+          if (e == 0) spec.costs.edge = 0.0;
+        }
+        const terrain::HeightMap map(env, pallet);
+        nlp::Formulation problem(spec, robot, map);
+        problem.set_task(e == 0 ? nlp::scenario_task(env, {-1.0, 0.2, 0.2}, pallet)
+                                : nlp::scenario_task(env, {-1.0, 0.3, 0.2}, pallet));
+        Eigen::VectorXd x0(problem.num_variables());
+        problem.heuristic(x0);
+        nlp::SolverOptions timed;
+        timed.tol = 1e-14;
+        timed.constraint_tol = 1e-14;
+        timed.max_iter = 100;
+        nlp::Solver timer(problem, timed);
+        const nlp::SolveResult& t = timer.solve(x0);
+        Row row;
+        row.variant = nlp::variant_name(variant);
+        row.env = e == 0 ? "flat" : "pallets";
+        row.costs = costs;
+        row.variables = problem.num_variables();
+        row.timed_iterations = t.iterations;
+        row.first_iter_ms = t.first_iter_ms;
+        // Mean over iterations 2..N, so the first (with Ipopt's set-up) is reported on its own.
+        row.mean_iter_ms = t.iterations > 1 ? (t.solve_ms - t.first_iter_ms) / (t.iterations - 1) : t.solve_ms;
+        nlp::Solver solver(problem);
+        const nlp::SolveResult& s = solver.solve(x0);
+        row.iterations = s.iterations;
+        row.solve_ms = s.solve_ms;
+        row.status = nlp::status_name(s.status);
+        rows.push_back(row);
+      }
+    }
+  }
+  // Convergence from the heuristic over sampled flat tasks (the feasibility problem).
+  int converged = 0;
+  double total_ms = 0;
+  int total_iters = 0;
+  if (tasks > 0) {
+    const terrain::HeightMap flat;
+    nlp::Formulation problem(nlp::flat_spec(), robot, flat);
+    nlp::Solver solver(problem);
+    Eigen::VectorXd x0(problem.num_variables());
+    std::mt19937 rng(2024);
+    std::uniform_real_distribution<double> ux(-1.4, -0.6), uy(-0.4, 0.4), uyaw(-nlp::kMaxYaw, nlp::kMaxYaw);
+    for (int k = 0; k < tasks; ++k) {
+      problem.set_task(nlp::scenario_task(terrain::TerrainKind::kFlat, {ux(rng), uy(rng), uyaw(rng)}, {}));
+      problem.heuristic(x0);
+      const nlp::SolveResult& r = solver.solve(x0);
+      converged += r.max_violation <= 1e-4 && r.iterations <= 100;
+      total_ms += r.solve_ms;
+      total_iters += r.iterations;
+    }
+  }
+
+  if (json) {
+    JsonWriter w;
+    w.begin_object().field("bench", "nlp").field("hessian", "limited-memory");
+    w.key("rows").begin_array();
+    for (const Row& r : rows) {
+      w.begin_object()
+          .field("variant", r.variant)
+          .field("env", r.env)
+          .field("costs", r.costs)
+          .field("variables", r.variables)
+          .field("first_iter_ms", r.first_iter_ms)
+          .field("mean_iter_ms", r.mean_iter_ms)
+          .field("timed_iterations", r.timed_iterations)
+          .field("iterations", r.iterations)
+          .field("solve_ms", r.solve_ms)
+          .field("status", r.status)
+          .end_object();
+    }
+    w.end_array();
+    w.key("flat_convergence").begin_object().field("tasks", tasks).field("converged", converged);
+    w.field("mean_solve_ms", tasks ? total_ms / tasks : 0.0)
+        .field("mean_iterations", tasks ? double(total_iters) / tasks : 0.0)
+        .end_object();
+    w.end_object();
+    std::printf("%s\n", w.str().c_str());
+    return 0;
+  }
+  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS, limited-memory "
+              "Hessian); per-iteration ms over 100 iterations; solve from the heuristic\n");
+  std::printf("%-14s %-8s %-6s %5s | %9s %9s | %6s %9s %-10s | paper first/mean\n", "variant",
+              "env", "costs", "vars", "first ms", "mean ms", "iters", "solve ms", "status");
+  for (const Row& r : rows) {
+    double pf = 0, pm = 0;
+    for (const PaperRow& p : kPaper) {
+      if (r.variant == p.variant) {
+        pf = r.env == "flat" ? p.flat_first : p.pallet_first;
+        pm = r.env == "flat" ? p.flat_mean : p.pallet_mean;
+      }
+    }
+    std::printf("%-14s %-8s %-6s %5d | %9.2f %9.2f | %6d %9.1f %-10s | %s\n", r.variant.c_str(),
+                r.env.c_str(), r.costs ? "yes" : "no", r.variables, r.first_iter_ms, r.mean_iter_ms,
+                r.iterations, r.solve_ms, r.status.c_str(),
+                r.costs ? (std::to_string(int(pf)) + " / " + std::to_string(int(pm))).c_str() : "");
+  }
+  if (tasks > 0) {
+    std::printf("flat ground, %d sampled tasks from the heuristic: %d converged (max violation <= "
+                "1e-4 within 100 iterations), mean %.1f iterations, %.1f ms per solve\n",
+                tasks, converged, double(total_iters) / tasks, total_ms / tasks);
+  }
+  std::printf("goal: Full with costs mean per-iteration <= 5 ms flat, <= 10 ms pallets; solve <= "
+              "0.2 s flat, <= 0.5 s pallets\n");
+  return 0;
+}
+
+}  // namespace stride::app

@@ -1,0 +1,192 @@
+// stride plan: one trajectory optimization (the paper's TOWR formulation with costs and terrain
+// constraints, on Ipopt) for a task on flat ground or the pallets, with a JSON summary and, with
+// --out, the plan sampled at 100 Hz as CSV and a plot of forces and base angular velocity.
+#include <sys/stat.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <stdexcept>
+#include <string>
+
+#include "stride/app/cli.hpp"
+#include "stride/app/json.hpp"
+#include "stride/config/board.hpp"
+#include "stride/nlp/formulation.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
+
+namespace stride::app {
+namespace {
+
+Eigen::Vector3d parse_triple(const Args& args, const std::string& name) {
+  const std::string text = args.get(name);
+  Eigen::Vector3d v;
+  char tail = 0;
+  if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &v[0], &v[1], &v[2], &tail) != 3 || !v.allFinite()) {
+    throw UsageError("--" + name + " '" + text + "': expected X,Y,YAW (three finite numbers, m, m, rad)");
+  }
+  return v;
+}
+
+bool write_csv(const std::string& path, nlp::Formulation& nlp, const Eigen::VectorXd& x) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) return false;
+  std::fprintf(f, "t,com_x,com_y,com_z,roll,pitch,yaw,vx,vy,vz,wx,wy,wz");
+  for (const char* leg : {"LF", "RF", "LH", "RH"}) std::fprintf(f, ",%s_x,%s_y,%s_z", leg, leg, leg);
+  for (const char* leg : {"LF", "RF", "LH", "RH"}) std::fprintf(f, ",%s_fx,%s_fy,%s_fz", leg, leg, leg);
+  for (const char* leg : {"LF", "RF", "LH", "RH"}) std::fprintf(f, ",%s_contact", leg);
+  std::fprintf(f, "\n");
+  const int samples = static_cast<int>(std::lround(nlp.spec().horizon * 100.0));
+  for (int k = 0; k <= samples; ++k) {
+    const double t = k / 100.0;
+    const nlp::State s = nlp.sample(x.data(), t);
+    std::fprintf(f, "%.2f", t);
+    for (const Eigen::Vector3d* v : {&s.com, &s.euler, &s.com_velocity, &s.angular_velocity}) {
+      std::fprintf(f, ",%.6f,%.6f,%.6f", v->x(), v->y(), v->z());
+    }
+    for (const auto& p : s.foot) std::fprintf(f, ",%.6f,%.6f,%.6f", p.x(), p.y(), p.z());
+    for (const auto& p : s.force) std::fprintf(f, ",%.3f,%.3f,%.3f", p.x(), p.y(), p.z());
+    for (bool c : s.contact) std::fprintf(f, ",%d", c ? 1 : 0);
+    std::fprintf(f, "\n");
+  }
+  std::fclose(f);
+  return true;
+}
+
+bool write_plot(const std::string& dir) {
+  const std::string script = dir + "/plot.gp";
+  std::FILE* f = std::fopen(script.c_str(), "w");
+  if (!f) return false;
+  // Columns: 1 t, 11..13 angular velocity, 26..37 forces (LF, RF, LH, RH; x, y, z each).
+  std::fprintf(f,
+               "set terminal pngcairo size 1200,1200 font ',10' noenhanced\n"
+               "set output '%s/plot.png'\n"
+               "set datafile separator ','\n"
+               "set multiplot layout 4,1 title 'stride plan: contact forces and base angular velocity'\n"
+               "set grid\nset key outside right\nset xlabel 't [s]'\n"
+               "set ylabel 'f_x [N]'\n"
+               "plot for [l=0:3] '%s/plan.csv' using 1:(column(26+3*l)) with lines title columnhead(26+3*l)\n"
+               "set ylabel 'f_y [N]'\n"
+               "plot for [l=0:3] '%s/plan.csv' using 1:(column(27+3*l)) with lines title columnhead(27+3*l)\n"
+               "set ylabel 'f_z [N]'\n"
+               "plot for [l=0:3] '%s/plan.csv' using 1:(column(28+3*l)) with lines title columnhead(28+3*l)\n"
+               "set ylabel 'angular velocity [rad/s]'\n"
+               "plot for [c=11:13] '%s/plan.csv' using 1:(column(c)) with lines lw 2 title columnhead(c)\n"
+               "unset multiplot\n",
+               dir.c_str(), dir.c_str(), dir.c_str(), dir.c_str(), dir.c_str());
+  std::fclose(f);
+  const std::string cmd = "gnuplot '" + script + "' 2>'" + dir + "/plot.err'";
+  return std::system(cmd.c_str()) == 0;
+}
+
+}  // namespace
+
+int verb_plan(int argc, char** argv) {
+  Args args("stride plan",
+            "One trajectory optimization (TOWR formulation with the paper's costs and terrain\n"
+            "constraints, Ipopt, limited-memory Hessian). The task is where the CoM starts: on\n"
+            "flat ground (X, Y, YAW) relative to the goal at the origin (|(X,Y)| <= 1.5 m, |Y| <=\n"
+            "0.75 m, |YAW| <= 30 deg); on the pallets X is the distance back from the first step's\n"
+            "edge (-1.5..-0.5 m), Y the lateral offset from the goal (+-0.75 m), YAW the heading\n"
+            "relative to the pallet's (+-30 deg); the goal is on top of the (last) box.");
+  args.option("env", "ENV", "flat, single_pallet or double_pallet", "flat")
+      .option("task", "X,Y,YAW", "start of the CoM (m, m, rad), see above")
+      .option("pallet", "X,Y,YAW", "pallet pose in the world (m, m, rad)", "1.2,0,0")
+      .option("init", "INIT", "initial guess: heuristic", "heuristic")
+      .option("iters", "N", "Ipopt iteration limit", "100")
+      .option("board", "DIR", "board directory", "boards/anymal_c")
+      .flag("fix-phases", "do not optimize the phase durations")
+      .flag("fix-feet", "fix phase durations and footholds (only swing heights adapt)")
+      .flag("no-costs", "the feasibility problem only (TOWR)")
+      .flag("json", "print the summary as JSON")
+      .option("out", "DIR", "write plan.csv (100 Hz) and plot.png there");
+  int code = 0;
+  if (!args.parse(argc, argv, 2, code)) return code;
+
+  terrain::TerrainKind env{};
+  const std::string env_name = args.get("env");
+  if (!terrain::parse_terrain(env_name, env)) {
+    throw UsageError("--env '" + env_name + "': expected one of: flat, single_pallet, double_pallet");
+  }
+  if (!args.has("task")) throw UsageError("--task X,Y,YAW is required");
+  const Eigen::Vector3d task_in = parse_triple(args, "task");
+  const Eigen::Vector3d pallet_in = parse_triple(args, "pallet");
+  const std::string init = args.get("init");
+  if (init != "heuristic") throw UsageError("--init '" + init + "': expected heuristic");
+  const int iters = static_cast<int>(args.get_int("iters", 1, 10000));
+  const terrain::PalletPose pallet{pallet_in.x(), pallet_in.y(), pallet_in.z()};
+  nlp::Task task;
+  try {
+    task = nlp::scenario_task(env, task_in, pallet);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--task: ") + e.what() + " (env " + env_name + ")");
+  }
+
+  nlp::ProblemSpec spec = env == terrain::TerrainKind::kFlat ? nlp::flat_spec() : nlp::pallet_spec(env);
+  spec.variant = args.flag_set("fix-feet")     ? nlp::Variant::kFixFeet
+                 : args.flag_set("fix-phases") ? nlp::Variant::kFixPhases
+                                               : nlp::Variant::kFull;
+  if (!args.flag_set("no-costs")) {
+    spec.costs = nlp::default_costs();
+    if (env == terrain::TerrainKind::kFlat) spec.costs.edge = 0.0;  // no edges
+  }
+  const config::Board board = config::load_board(resolve_data_path(args.get("board")));
+  const nlp::RobotParams robot = nlp::robot_params_from_board(board);
+  const terrain::HeightMap map(env, pallet);
+  nlp::Formulation problem(spec, robot, map);
+  problem.set_task(task);
+  nlp::SolverOptions options;
+  options.max_iter = iters;
+  nlp::Solver solver(problem, options);
+  Eigen::VectorXd x0(problem.num_variables());
+  problem.heuristic(x0);
+  const nlp::SolveResult& r = solver.solve(x0);
+
+  bool wrote = true;
+  const std::string out = args.has("out") ? args.get("out") : "";
+  if (!out.empty()) {
+    ::mkdir(out.c_str(), 0755);
+    wrote = write_csv(out + "/plan.csv", problem, r.x) && write_plot(out);
+  }
+  if (args.flag_set("json")) {
+    JsonWriter w;
+    w.begin_object()
+        .field("env", env_name)
+        .field("gait", nlp::gait_name(spec.gait))
+        .field("variant", nlp::variant_name(spec.variant))
+        .field("costs", spec.costs.any())
+        .field("steps", spec.steps)
+        .field("horizon_s", spec.horizon)
+        .field("variables", problem.num_variables())
+        .field("constraints", problem.num_constraints())
+        .field("jacobian_nonzeros", problem.jacobian_nonzeros())
+        .field("init", init)
+        .field("iterations", r.iterations)
+        .field("status", nlp::status_name(r.status))
+        .field("ipopt_status", r.ipopt_status)
+        .field("solve_ms", r.solve_ms)
+        .field("first_iter_ms", r.first_iter_ms)
+        .field("mean_iter_ms", r.mean_iter_ms)
+        .field("cost", r.cost)
+        .field("max_violation", r.max_violation)
+        .field("max_force_n", r.max_force_n);
+    if (!out.empty()) w.field("out", out).field("written", wrote);
+    w.end_object();
+    std::printf("%s\n", w.str().c_str());
+  } else {
+    std::printf("stride plan: %s, %s, %d steps, %.1f s, %s%s: %d variables, %d constraints\n",
+                env_name.c_str(), nlp::gait_name(spec.gait), spec.steps, spec.horizon,
+                nlp::variant_name(spec.variant), spec.costs.any() ? " with costs" : "",
+                problem.num_variables(), problem.num_constraints());
+    std::printf("%s after %d iterations in %.1f ms (first %.1f ms, mean %.2f ms); cost %.4g, "
+                "max violation %.2e, max force %.0f N\n",
+                nlp::status_name(r.status), r.iterations, r.solve_ms, r.first_iter_ms,
+                r.mean_iter_ms, r.cost, r.max_violation, r.max_force_n);
+    if (!out.empty()) std::printf("%s %s/plan.csv and plot.png\n", wrote ? "wrote" : "FAILED to write", out.c_str());
+  }
+  if (!wrote) return 1;
+  return r.status == nlp::SolveStatus::kConverged ? 0 : 1;
+}
+
+}  // namespace stride::app

@@ -1,0 +1,174 @@
+#include "stride/app/wbc_behaviour.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "stride/model/algorithms.hpp"
+
+namespace stride::app {
+namespace {
+
+// 3x^2 - 2x^3 and its first two derivatives in x.
+struct Smooth {
+  double s, ds, dds;
+};
+Smooth smoothstep(double x) {
+  if (x <= 0.0) return {0.0, 0.0, 0.0};
+  if (x >= 1.0) return {1.0, 0.0, 0.0};
+  return {x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x), 6.0 - 12.0 * x};
+}
+
+Eigen::Matrix3d yaw_rotation(double yaw) {
+  return Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
+
+}  // namespace
+
+WbcBehaviour::WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_params,
+                           Motion motion, const WbcBehaviourParams& params)
+    : model_(model), controller_(model, wbc_params), motion_(motion), p_(params) {
+  phase_.fill(ContactPhase::kStance);
+}
+
+model::ConfigVector WbcBehaviour::q_of(const estimator::BaseState& base,
+                                       const JointState& joints) const {
+  model::ConfigVector q;
+  q.head<3>() = base.position;
+  q.segment<4>(3) = base.quaternion_xyzw;
+  for (int j = 0; j < core::kNumJoints; ++j) q[7 + j] = joints.q[j];
+  return q;
+}
+
+void WbcBehaviour::start(double t, const estimator::BaseState& base, const JointState& joints) {
+  t0_ = t;
+  origin_ = base.position;
+  height_ = base.position.z();
+  const Eigen::Matrix3d r = model::base_rotation(q_of(base, joints));
+  yaw0_ = std::atan2(r(1, 0), r(0, 0));
+  model::Data data(model_);  // start-up, not the tick: a Data here is fine
+  model::foot_jacobians(model_, data, q_of(base, joints));
+  feet0_ = data.foot_position;
+  phase_.fill(ContactPhase::kStance);
+}
+
+void WbcBehaviour::reference_at(double t) {
+  const double tau = t - t0_;
+  ref_.base_position = origin_;
+  ref_.base_velocity.setZero();
+  ref_.base_acceleration.setZero();
+  ref_.base_rotation = yaw_rotation(yaw0_);
+  ref_.base_angular_velocity.setZero();
+  ref_.base_angular_acceleration.setZero();
+  if (motion_ == Motion::kSway) {
+    // Amplitude ramped in over sway_ramp_s so the reference starts at rest.
+    const double w = 2.0 * M_PI * p_.sway_hz;
+    const Smooth a = smoothstep(tau / p_.sway_ramp_s);
+    const double da = a.ds / p_.sway_ramp_s, dda = a.dds / (p_.sway_ramp_s * p_.sway_ramp_s);
+    const double sn = std::sin(w * tau), cs = std::cos(w * tau);
+    const double f = a.s * sn, df = da * sn + a.s * w * cs,
+                 ddf = dda * sn + 2.0 * da * w * cs - a.s * w * w * sn;
+    const Eigen::Vector3d lateral = yaw_rotation(yaw0_) * Eigen::Vector3d::UnitY();
+    ref_.base_position += p_.sway_amplitude_m * f * lateral;
+    ref_.base_velocity = p_.sway_amplitude_m * df * lateral;
+    ref_.base_acceleration = p_.sway_amplitude_m * ddf * lateral;
+    const double yaw = p_.sway_yaw_deg * M_PI / 180.0;
+    ref_.base_rotation = yaw_rotation(yaw0_ + yaw * f);
+    ref_.base_angular_velocity = Eigen::Vector3d(0.0, 0.0, yaw * df);
+    ref_.base_angular_acceleration = Eigen::Vector3d(0.0, 0.0, yaw * ddf);
+  }
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    ref_.foot_position[leg] = feet0_[leg];
+    ref_.foot_velocity[leg].setZero();
+    ref_.foot_acceleration[leg].setZero();
+  }
+}
+
+void WbcBehaviour::contacts(double t, const JointState& joints) {
+  const double tau = t - t0_;
+  std::array<bool, model::kNumFeet> planned_stance{true, true, true, true};
+  std::array<double, model::kNumFeet> swing_s{};
+  if (motion_ == Motion::kTrotInPlace && tau >= p_.trot_start_s) {
+    // Diagonal pairs (LF, RH) then (RF, LH), each swing followed by a short four-foot stance.
+    const double half = p_.trot_swing_s + p_.trot_stance_s;
+    const double c = std::fmod(tau - p_.trot_start_s, 2.0 * half);
+    const int pair = c < half ? 0 : 1;
+    const double in_half = c - pair * half;
+    if (in_half < p_.trot_swing_s) {
+      const int a = pair == 0 ? 0 : 1, b = pair == 0 ? 3 : 2;
+      planned_stance[a] = planned_stance[b] = false;
+      swing_s[a] = swing_s[b] = in_half / p_.trot_swing_s;
+    }
+  }
+  const model::Data& d = controller_.data();
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    const double bottom = d.foot_position[leg].z() - model_.foot_radius[leg];
+    const bool low = bottom < p_.touchdown_height_m;
+    const int kfe = 3 * leg + 2;
+    const bool loaded = std::abs(joints.tau[kfe] - tau_cmd_[kfe]) > p_.torque_residual_nm;
+    const bool touching = low && (d.foot_velocity[leg].z() > -0.05 || loaded);
+    ContactPhase& ph = phase_[leg];
+    if (!planned_stance[leg]) {
+      if (ph == ContactPhase::kStance && swing_s[leg] < 0.5) ph = ContactPhase::kSwing;
+      if (ph == ContactPhase::kSwing && swing_s[leg] > 0.6 && touching) {
+        ph = ContactPhase::kStance;  // early touchdown: the ground came first
+        ++early_;
+      }
+    } else if (ph == ContactPhase::kSwing) {
+      if (touching) {
+        ph = ContactPhase::kStance;
+      } else {
+        ph = ContactPhase::kLate;  // planned touchdown without ground: reach down for it
+        late_since_[leg] = t;
+        ++late_;
+      }
+    } else if (ph == ContactPhase::kLate && (touching || t - late_since_[leg] > 0.15)) {
+      ph = ContactPhase::kStance;
+    }
+    ref_.stance[leg] = ph == ContactPhase::kStance;
+    if (ph == ContactPhase::kSwing) {
+      // z = h 64 s^3 (1 - s)^3: zero velocity and acceleration at lift-off and touchdown.
+      const double s = std::clamp(swing_s[leg], 0.0, 1.0), T = p_.trot_swing_s;
+      const double h = p_.trot_height_m;
+      const double z = 64.0 * h * std::pow(s * (1.0 - s), 3.0);
+      const double f = s * s * (1.0 - s) * (1.0 - s) * (1.0 - 2.0 * s);
+      const double df = 2.0 * s * (1.0 - s) * (1.0 - s) * (1.0 - 2.0 * s) -
+                        2.0 * s * s * (1.0 - s) * (1.0 - 2.0 * s) - 2.0 * s * s * (1.0 - s) * (1.0 - s);
+      ref_.foot_position[leg].z() = feet0_[leg].z() + z;
+      ref_.foot_velocity[leg].z() = 192.0 * h * f / T;
+      ref_.foot_acceleration[leg].z() = 192.0 * h * df / (T * T);
+    } else if (ph == ContactPhase::kLate) {
+      const double x = std::min(1.0, (t - late_since_[leg]) / 0.1);
+      ref_.foot_position[leg].z() = feet0_[leg].z() - p_.late_extension_m * x;
+      ref_.foot_velocity[leg].z() = x < 1.0 ? -p_.late_extension_m / 0.1 : 0.0;
+    }
+  }
+}
+
+void WbcBehaviour::update(double t, double dt, const estimator::BaseState& base,
+                          const JointState& joints,
+                          std::array<JointCommand, core::kNumJoints>& commands) {
+  const model::ConfigVector q = q_of(base, joints);
+  model::TangentVector v;
+  v.head<3>() = base.linear_velocity_base;
+  v.segment<3>(3) = base.angular_velocity_base;
+  for (int j = 0; j < core::kNumJoints; ++j) v[6 + j] = joints.qd[j];
+  reference_at(t);
+  contacts(t, joints);
+  last_ = controller_.update(q, v, ref_);
+  if (!last_.ok()) ++qp_failures_;
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    const double qdd = last_.qdd[6 + j];
+    commands[j].tau = last_.tau[j];
+    commands[j].q = joints.q[j] + joints.qd[j] * dt + 0.5 * qdd * dt * dt;
+    commands[j].qd = joints.qd[j] + qdd * dt;
+    commands[j].kp = p_.joint_kp;
+    commands[j].kd = p_.joint_kd;
+    tau_cmd_[j] = last_.tau[j];
+  }
+  const Eigen::Matrix3d r = model::base_rotation(q);
+  pos_err_ = (ref_.base_position - base.position).norm();
+  rot_err_deg_ = Eigen::AngleAxisd(ref_.base_rotation * r.transpose()).angle() * 180.0 / M_PI;
+}
+
+}  // namespace stride::app

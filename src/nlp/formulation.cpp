@@ -1,0 +1,1073 @@
+// The phase-based trajectory optimization problem: variable layout, bounds, the heuristic guess,
+// constraints with their analytic Jacobian in a pattern fixed at construction, and the costs.
+//
+// Choices (why):
+// - Orientation as Euler ZYX angles (roll, pitch, yaw), as TOWR: three unconstrained spline
+//   dimensions, no unit-norm constraint, yaw interpolates linearly between start and goal headings,
+//   and the singularity (pitch +-90 deg) is far outside any walking motion. The angular-velocity
+//   cost is on the Euler rates, which are polynomials, so its integral has a closed form.
+// - Phase timing as switch times (the time each phase of a foot ends), not durations: a point at
+//   time t of a foot's trajectory depends on the start and end of the one phase it lies in, not on
+//   every duration before it. With durations, every row touching a foot depends on all of that
+//   foot's earlier durations (TOWR's 3.5 times denser Jacobian). The durations' sum equals the
+//   horizon by construction. Each switch time stays within a window about its nominal value that
+//   is less than half the shortest phase, so phases keep their order without ordering
+//   constraints, and a row at time t can only fall into the few phases whose windows cover t: the
+//   pattern is the union over those, computed once.
+// - Jacobian values go through a dense accumulator (one row block at a time) and are gathered
+//   along the precomputed pattern: no search, no sparse insertion, nothing allocated per call.
+#include "stride/nlp/formulation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <Eigen/Geometry>
+
+#include "hermite.hpp"
+#include "stride/config/board.hpp"
+#include "stride/model/algorithms.hpp"
+
+namespace stride::nlp {
+namespace {
+
+constexpr double kInf = 2e19;  // Ipopt's default nlp_upper_bound_inf is 1e19
+constexpr double kGravity = 9.81;
+constexpr int kMaxTerms = 96;
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// A 3-vector quantity of the trajectory at one time and its derivative: sum over terms of
+// d[i] * dx[col[i]].
+struct Lin3 {
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  int n = 0;
+  std::array<int, kMaxTerms> col{};
+  std::array<Eigen::Vector3d, kMaxTerms> d{};
+  void clear() {
+    v.setZero();
+    n = 0;
+  }
+  void add(int c, const Eigen::Vector3d& coef) {
+    if (c < 0) return;
+    if (n >= kMaxTerms) throw std::logic_error("nlp: Lin3 term capacity exceeded");
+    col[n] = c;
+    d[n] = coef;
+    ++n;
+  }
+};
+
+// Rotation R = Rz(yaw) Ry(pitch) Rx(roll) and the map E from Euler rates to the world angular
+// velocity, with their partial derivatives.
+struct Euler {
+  Eigen::Matrix3d r;
+  std::array<Eigen::Matrix3d, 3> dr;
+  Eigen::Matrix3d e;
+  std::array<Eigen::Matrix3d, 3> de;
+  std::array<std::array<Eigen::Matrix3d, 3>, 3> dde;
+
+  explicit Euler(const Eigen::Vector3d& a) {
+    const double cr = std::cos(a.x()), sr = std::sin(a.x());
+    const double cp = std::cos(a.y()), sp = std::sin(a.y());
+    const double cy = std::cos(a.z()), sy = std::sin(a.z());
+    Eigen::Matrix3d rx, drx, ry, dry, rz, drz;
+    rx << 1, 0, 0, 0, cr, -sr, 0, sr, cr;
+    drx << 0, 0, 0, 0, -sr, -cr, 0, cr, -sr;
+    ry << cp, 0, sp, 0, 1, 0, -sp, 0, cp;
+    dry << -sp, 0, cp, 0, 0, 0, -cp, 0, -sp;
+    rz << cy, -sy, 0, sy, cy, 0, 0, 0, 1;
+    drz << -sy, -cy, 0, cy, -sy, 0, 0, 0, 0;
+    r = rz * ry * rx;
+    dr[0] = rz * ry * drx;
+    dr[1] = rz * dry * rx;
+    dr[2] = drz * ry * rx;
+    e << cy * cp, -sy, 0, sy * cp, cy, 0, -sp, 0, 1;
+    for (auto& m : de) m.setZero();
+    for (auto& row : dde)
+      for (auto& m : row) m.setZero();
+    de[1].col(0) << -cy * sp, -sy * sp, -cp;
+    de[2].col(0) << -sy * cp, cy * cp, 0;
+    de[2].col(1) << -cy, -sy, 0;
+    dde[1][1].col(0) << -cy * cp, -sy * cp, sp;
+    dde[1][2].col(0) << sy * sp, -cy * sp, 0;
+    dde[2][1] = dde[1][2];
+    dde[2][2].col(0) << -cy * cp, -sy * cp, 0;
+    dde[2][2].col(1) << sy, -cy, 0;
+  }
+};
+
+Eigen::Matrix3d yaw_rotation(double yaw) {
+  Eigen::Matrix3d r;
+  r << std::cos(yaw), -std::sin(yaw), 0, std::sin(yaw), std::cos(yaw), 0, 0, 0, 1;
+  return r;
+}
+
+}  // namespace
+
+const char* gait_name(Gait gait) { return gait == Gait::kTrot ? "trot" : "walk"; }
+
+const char* variant_name(Variant variant) {
+  switch (variant) {
+    case Variant::kFull:
+      return "full";
+    case Variant::kFixPhases:
+      return "no_phase";
+    case Variant::kFixFeet:
+      return "no_phase_feet";
+  }
+  return "unknown";
+}
+
+RobotParams robot_params_from_board(const config::Board& board) {
+  const model::Model model = model::build_model(board.urdf);
+  model::Data data(model);
+  const model::ConfigVector q = model::nominal_standing_configuration(model, board);
+  const model::SingleRigidBody body = model::composite_inertia(model, data, q);
+  model::foot_jacobians(model, data, q);
+  RobotParams p;
+  p.mass = body.mass;
+  p.inertia = body.inertia_about_com;
+  p.com_in_base = body.com_in_base;
+  // Standing configuration: level base, so world offsets are base-frame offsets.
+  const Eigen::Vector3d com_world = q.head<3>() + body.com_in_base;
+  for (int f = 0; f < kNumFeet; ++f) {
+    p.nominal_foot[f] = data.foot_position[f] - Eigen::Vector3d(0, 0, model.foot_radius[f]) - com_world;
+  }
+  return p;
+}
+
+CostWeights default_costs() {
+  CostWeights w;
+  w.base_z_velocity = 10.0;
+  w.base_angular_velocity = 10.0;
+  w.force = 1e-4;
+  w.normal_force = 2e-5;
+  w.edge = 100.0;
+  w.swing_height = 50.0;
+  return w;
+}
+
+ProblemSpec flat_spec() { return ProblemSpec{}; }
+
+ProblemSpec pallet_spec(terrain::TerrainKind env) {
+  ProblemSpec s;
+  s.gait = Gait::kWalk;
+  s.env = env;
+  s.horizon = 5.5;
+  s.steps = 16;
+  return s;
+}
+
+struct Formulation::Impl {
+  ProblemSpec spec;
+  RobotParams robot;
+  terrain::HeightMap map;
+  Task task;
+  int num_seg = 0;  // base segments
+  int n = 0, m = 0;
+  std::array<int, 4> counts{};
+
+  // Nodes: 6 slots (value xyz, rate xyz); a slot is a variable (var >= 0) or a constant.
+  std::vector<int> node_var;
+  std::vector<double> node_val;
+  // Time slots: the ends of phases (variables or constants).
+  std::vector<int> time_var;
+  std::vector<double> time_val, time_lo, time_hi;
+  int zero_node = -1, zero_time = -1, end_time = -1;
+  std::vector<int> base_lin, base_ang;  // node ids, num_seg + 1 each
+
+  struct Phase {
+    bool stance = true;
+    int t0 = -1, t1 = -1;     // time slots
+    int foot_node = -1;       // stance: foothold; swing: apex
+    int prev = -1, next = -1; // swing: neighbouring stance footholds
+    std::array<int, 4> force{};  // stance: force nodes at 0, 1/3, 2/3, 1 of the phase
+    double nominal_t0 = 0, nominal_t1 = 0;
+  };
+  std::array<std::vector<Phase>, kNumFeet> phases;
+  std::vector<int> stance_nodes, apex_nodes, force_nodes;  // variable ones, for rows and costs
+  std::vector<int> apex_phase_foot, apex_phase_index;
+
+  Eigen::VectorXd xl, xu, gl, gu;
+  std::vector<Block> blocks;
+
+  // Jacobian pattern (CSR by row) and the accumulator.
+  std::vector<int> row_ptr, cols, rows_of_entry;
+  std::vector<std::vector<int>> building;
+  bool structure = false, want_jac = false;
+  std::vector<double> acc;
+  double* jac_out = nullptr;
+  double* g_out = nullptr;
+  int row0 = 0;
+  std::vector<double> g_scratch, grad_scratch;
+  Eigen::VectorXd x_scratch;
+
+  Impl(const ProblemSpec& s, const RobotParams& r, const terrain::HeightMap& hm)
+      : spec(s), robot(r), map(hm) {}
+
+  // ---- layout ----
+  int new_var() { return n++; }
+  int new_node(bool value_vars, bool rate_vars) {
+    const int id = static_cast<int>(node_var.size() / 6);
+    for (int k = 0; k < 6; ++k) {
+      const bool v = k < 3 ? value_vars : rate_vars;
+      node_var.push_back(v ? new_var() : -1);
+      node_val.push_back(0.0);
+    }
+    return id;
+  }
+  int new_time(double nominal, bool var) {
+    time_var.push_back(var ? new_var() : -1);
+    time_val.push_back(nominal);
+    time_lo.push_back(var ? nominal - spec.timing_window : nominal);
+    time_hi.push_back(var ? nominal + spec.timing_window : nominal);
+    return static_cast<int>(time_var.size()) - 1;
+  }
+  int slot(int node, int k) const { return node_var[node * 6 + k]; }
+  Eigen::Vector3d value(int node) const { return Eigen::Map<const Eigen::Vector3d>(&node_val[node * 6]); }
+  Eigen::Vector3d rate(int node) const { return Eigen::Map<const Eigen::Vector3d>(&node_val[node * 6 + 3]); }
+
+  void build();
+  void nominal_swings(std::array<std::vector<std::pair<double, double>>, kNumFeet>& swings) const;
+  void load(const double* x) {
+    for (size_t i = 0; i < node_var.size(); ++i) {
+      if (node_var[i] >= 0) node_val[i] = x[node_var[i]];
+    }
+    for (size_t i = 0; i < time_var.size(); ++i) {
+      if (time_var[i] >= 0) time_val[i] = x[time_var[i]];
+    }
+  }
+
+  // ---- trajectory queries ----
+  // Segment from node a to node b over [T0 + fa (T1 - T0), T0 + fb (T1 - T0)] at time t.
+  void segment(int a, int b, int t0, int t1, double fa, double fb, double t, int order,
+               Lin3& out) const {
+    const double T0 = time_val[t0], T1 = time_val[t1];
+    const double h = (fb - fa) * (T1 - T0);
+    const double tau = std::clamp(t - (T0 + fa * (T1 - T0)), 0.0, h);
+    const hermite::Basis bs = hermite::basis(tau, h, order);
+    Eigen::Matrix<double, 3, 4> nodes;
+    nodes << value(a), rate(a), value(b), rate(b);
+    out.v += nodes * bs.value;
+    const int ids[4] = {a, a, b, b};
+    const int offs[4] = {0, 3, 0, 3};
+    for (int i = 0; i < 4; ++i) {
+      for (int d = 0; d < 3; ++d) {
+        Eigen::Vector3d c = Eigen::Vector3d::Zero();
+        c[d] = bs.value[i];
+        out.add(slot(ids[i], offs[i] + d), c);
+      }
+    }
+    if (time_var[t0] >= 0 || time_var[t1] >= 0) {
+      const Eigen::Vector3d dtau = nodes * bs.dtau, dh = nodes * bs.dh;
+      // d tau / d T0 = -(1 - fa), d tau / d T1 = -fa; d h / d T0 = -(fb - fa) = -d h / d T1.
+      out.add(time_var[t0], -(1 - fa) * dtau - (fb - fa) * dh);
+      out.add(time_var[t1], -fa * dtau + (fb - fa) * dh);
+    }
+  }
+
+  int base_segment(double t) const {
+    return std::clamp(static_cast<int>(std::floor(t / spec.dt + 1e-9)), 0, num_seg - 1);
+  }
+  void base(double t, bool angular, int order, Lin3& out) const {
+    out.clear();
+    const int k = base_segment(t);
+    const std::vector<int>& nodes = angular ? base_ang : base_lin;
+    segment(nodes[k], nodes[k + 1], zero_time, end_time, k * spec.dt / spec.horizon,
+            (k + 1) * spec.dt / spec.horizon, t, order, out);
+  }
+
+  int phase_of(int f, double t) const {
+    const std::vector<Phase>& ph = phases[f];
+    int p = 0;
+    while (p + 1 < static_cast<int>(ph.size()) && t >= time_val[ph[p].t1]) ++p;
+    return p;
+  }
+  // Phases whose switch-time windows can put time t into them (for the pattern).
+  void candidates(int f, double t, std::array<int, 8>& out, int& count) const {
+    count = 0;
+    const std::vector<Phase>& ph = phases[f];
+    for (int p = 0; p < static_cast<int>(ph.size()); ++p) {
+      if (t >= time_lo[ph[p].t0] - 1e-9 && t <= time_hi[ph[p].t1] + 1e-9 && count < 8) out[count++] = p;
+    }
+  }
+  void foot_in_phase(int f, int p, double t, Lin3& out, bool all_segments) const {
+    const Phase& ph = phases[f][p];
+    if (ph.stance) {
+      out.v += value(ph.foot_node);
+      for (int d = 0; d < 3; ++d) out.add(slot(ph.foot_node, d), Eigen::Vector3d::Unit(d));
+      return;
+    }
+    const double mid = 0.5 * (time_val[ph.t0] + time_val[ph.t1]);
+    if (all_segments || t < mid) segment(ph.prev, ph.foot_node, ph.t0, ph.t1, 0.0, 0.5, t, 0, out);
+    if (all_segments || t >= mid) segment(ph.foot_node, ph.next, ph.t0, ph.t1, 0.5, 1.0, t, 0, out);
+  }
+  void force_in_phase(int f, int p, double t, Lin3& out, bool all_segments) const {
+    const Phase& ph = phases[f][p];
+    if (!ph.stance) return;
+    const double T0 = time_val[ph.t0], T1 = time_val[ph.t1];
+    const int seg = std::clamp(static_cast<int>(std::floor(3.0 * (t - T0) / (T1 - T0))), 0, 2);
+    for (int i = 0; i < 3; ++i) {
+      if (!all_segments && i != seg) continue;
+      segment(ph.force[i], ph.force[i + 1], ph.t0, ph.t1, i / 3.0, (i + 1) / 3.0, t, 0, out);
+    }
+  }
+  void foot(int f, double t, Lin3& out) const {
+    out.clear();
+    if (structure) {
+      std::array<int, 8> c;
+      int count;
+      candidates(f, t, c, count);
+      for (int i = 0; i < count; ++i) foot_in_phase(f, c[i], t, out, true);
+      return;
+    }
+    foot_in_phase(f, phase_of(f, t), t, out, false);
+  }
+  void force(int f, double t, Lin3& out) const {
+    out.clear();
+    if (structure) {
+      std::array<int, 8> c;
+      int count;
+      candidates(f, t, c, count);
+      for (int i = 0; i < count; ++i) force_in_phase(f, c[i], t, out, true);
+      return;
+    }
+    force_in_phase(f, phase_of(f, t), t, out, false);
+  }
+
+  // ---- rows ----
+  void begin(int row) { row0 = row; }
+  void add(int r, int col, double v) {
+    if (!want_jac || col < 0) return;
+    if (structure) {
+      building[row0 + r].push_back(col);
+    } else {
+      acc[static_cast<size_t>(r) * n + col] += v;
+    }
+  }
+  template <class M>
+  void add_lin(int r, const M& j, const Lin3& q) {
+    if (!want_jac) return;
+    for (int i = 0; i < q.n; ++i) {
+      const Eigen::Matrix<double, M::RowsAtCompileTime, 1> c = j * q.d[i];
+      for (int k = 0; k < M::RowsAtCompileTime; ++k) add(r + k, q.col[i], c[k]);
+    }
+  }
+  void flush(int rows) {
+    if (!want_jac || structure) return;
+    for (int r = 0; r < rows; ++r) {
+      const int row = row0 + r;
+      double* a = &acc[static_cast<size_t>(r) * n];
+      for (int j = row_ptr[row]; j < row_ptr[row + 1]; ++j) {
+        jac_out[j] = a[cols[j]];
+        a[cols[j]] = 0.0;
+      }
+    }
+  }
+  void set_g(int r, double v) {
+    if (g_out) g_out[row0 + r] = v;
+  }
+
+  void eval_rows(const double* x, double* g, double* jac);
+
+  // ---- costs ----
+  double cost_term(int term, double* grad);
+};
+
+void Formulation::Impl::nominal_swings(
+    std::array<std::vector<std::pair<double, double>>, kNumFeet>& swings) const {
+  const double move = spec.horizon - 2 * spec.stand_time;
+  if (spec.gait == Gait::kTrot) {
+    if (spec.steps % 2 != 0) throw std::invalid_argument("nlp: a trot needs an even step count");
+    const int slots = spec.steps / 2;
+    const double ts = move / slots;
+    for (int k = 0; k < slots; ++k) {
+      const double a = spec.stand_time + k * ts, b = a + ts;
+      const int f0 = k % 2 == 0 ? 0 : 1, f1 = k % 2 == 0 ? 3 : 2;  // LF+RH, then RF+LH
+      swings[f0].push_back({a, b});
+      swings[f1].push_back({a, b});
+    }
+  } else {
+    const double ts = move / spec.steps;
+    const int order[4] = {2, 0, 3, 1};  // LH, LF, RH, RF
+    for (int k = 0; k < spec.steps; ++k) {
+      const double a = spec.stand_time + k * ts;
+      swings[order[k % 4]].push_back({a, a + ts});
+    }
+  }
+}
+
+void Formulation::Impl::build() {
+  if (spec.steps < 4 || spec.horizon <= 2 * spec.stand_time) {
+    throw std::invalid_argument("nlp: need at least 4 steps and a horizon longer than the stands");
+  }
+  num_seg = static_cast<int>(std::lround(spec.horizon / spec.dt));
+  if (std::abs(num_seg * spec.dt - spec.horizon) > 1e-9) {
+    throw std::invalid_argument("nlp: the horizon must be a multiple of dt");
+  }
+  const bool opt_times = spec.variant == Variant::kFull;
+  const bool fix_feet = spec.variant == Variant::kFixFeet;
+
+  zero_node = new_node(false, false);
+  zero_time = new_time(0.0, false);
+  end_time = new_time(spec.horizon, false);
+  for (int k = 0; k <= num_seg; ++k) {
+    base_lin.push_back(new_node(true, true));
+    base_ang.push_back(new_node(true, true));
+  }
+  counts[0] = n;
+
+  std::array<std::vector<std::pair<double, double>>, kNumFeet> swings;
+  nominal_swings(swings);
+  double min_phase = spec.horizon;
+  for (int f = 0; f < kNumFeet; ++f) {
+    double t = 0.0;
+    for (const auto& [a, b] : swings[f]) {
+      min_phase = std::min({min_phase, a - t, b - a});
+      t = b;
+    }
+    min_phase = std::min(min_phase, spec.horizon - t);
+  }
+  if (opt_times && spec.timing_window > 0.5 * min_phase - 0.02) {
+    throw std::invalid_argument("nlp: timing window too wide for the shortest phase");
+  }
+
+  // Feet: stance footholds and swing apexes.
+  for (int f = 0; f < kNumFeet; ++f) {
+    double t = 0.0;
+    for (const auto& [a, b] : swings[f]) {
+      Phase st;
+      st.stance = true;
+      st.nominal_t0 = t;
+      st.nominal_t1 = a;
+      phases[f].push_back(st);
+      Phase sw;
+      sw.stance = false;
+      sw.nominal_t0 = a;
+      sw.nominal_t1 = b;
+      phases[f].push_back(sw);
+      t = b;
+    }
+    Phase last;
+    last.nominal_t0 = t;
+    last.nominal_t1 = spec.horizon;
+    phases[f].push_back(last);
+    for (Phase& ph : phases[f]) {
+      if (ph.stance) {
+        ph.foot_node = new_node(!fix_feet, false);
+        if (!fix_feet) stance_nodes.push_back(ph.foot_node);
+      }
+    }
+    for (int p = 0; p < static_cast<int>(phases[f].size()); ++p) {
+      Phase& ph = phases[f][p];
+      if (ph.stance) continue;
+      ph.foot_node = new_node(false, false);
+      const int id = ph.foot_node;
+      // Apex: z always free; x, y and their rates free unless the footholds are fixed; z rate 0.
+      if (!fix_feet) {
+        node_var[id * 6 + 0] = new_var();
+        node_var[id * 6 + 1] = new_var();
+        node_var[id * 6 + 3] = new_var();
+        node_var[id * 6 + 4] = new_var();
+      }
+      node_var[id * 6 + 2] = new_var();
+      ph.prev = phases[f][p - 1].foot_node;
+      ph.next = phases[f][p + 1].foot_node;
+      apex_nodes.push_back(id);
+    }
+  }
+  counts[1] = n - counts[0];
+  // Forces: 3 polynomials per stance, zero at lift-off and touch-down.
+  for (int f = 0; f < kNumFeet; ++f) {
+    const int np = static_cast<int>(phases[f].size());
+    for (int p = 0; p < np; ++p) {
+      Phase& ph = phases[f][p];
+      if (!ph.stance) continue;
+      for (int i = 0; i < 4; ++i) {
+        const bool boundary = (i == 0 && p > 0) || (i == 3 && p < np - 1);
+        ph.force[i] = boundary ? zero_node : new_node(true, true);
+        if (!boundary) force_nodes.push_back(ph.force[i]);
+      }
+    }
+  }
+  counts[2] = n - counts[0] - counts[1];
+  // Timing: the switch times between phases.
+  for (int f = 0; f < kNumFeet; ++f) {
+    std::vector<Phase>& ph = phases[f];
+    ph.front().t0 = zero_time;
+    for (size_t p = 0; p + 1 < ph.size(); ++p) {
+      ph[p].t1 = new_time(ph[p].nominal_t1, opt_times);
+      ph[p + 1].t0 = ph[p].t1;
+    }
+    ph.back().t1 = end_time;
+  }
+  counts[3] = n - counts[0] - counts[1] - counts[2];
+
+  // Variable bounds (the task's are set in set_task).
+  xl = Eigen::VectorXd::Constant(n, -kInf);
+  xu = Eigen::VectorXd::Constant(n, kInf);
+  for (int id : force_nodes) {
+    for (int d = 0; d < 3; ++d) {
+      xl[slot(id, d)] = d == 2 ? 0.0 : -robot.max_force;
+      xu[slot(id, d)] = robot.max_force;
+    }
+  }
+  for (size_t i = 0; i < time_var.size(); ++i) {
+    if (time_var[i] < 0) continue;
+    xl[time_var[i]] = time_lo[i];
+    xu[time_var[i]] = time_hi[i];
+  }
+
+  // Rows.
+  const int npts = num_seg + 1;
+  auto block = [&](const std::string& name, int count) {
+    blocks.push_back({name, m, count});
+    m += count;
+  };
+  block("dynamics", 6 * num_seg);
+  block("kinematic_box", 3 * kNumFeet * npts);
+  block("base_clearance", kNumFeet * npts);
+  block("terrain", static_cast<int>(stance_nodes.size()));
+  block("swing_clearance", 2 * static_cast<int>(apex_nodes.size()));
+  block("friction", 4 * static_cast<int>(force_nodes.size()));
+  gl = Eigen::VectorXd::Zero(m);
+  gu = Eigen::VectorXd::Zero(m);
+  {
+    int r = blocks[1].first;
+    for (int k = 0; k < npts * kNumFeet; ++k) {
+      for (int d = 0; d < 3; ++d, ++r) {
+        gl[r] = -robot.box_half[d];
+        gu[r] = robot.box_half[d];
+      }
+    }
+    for (int i = 0; i < blocks[2].count; ++i) {
+      gl[blocks[2].first + i] = spec.base_clearance;
+      gu[blocks[2].first + i] = kInf;
+    }
+    for (int i = 0; i < blocks[4].count; ++i) {
+      gl[blocks[4].first + i] = spec.swing_clearance;
+      gu[blocks[4].first + i] = kInf;
+    }
+    for (int i = 0; i < blocks[5].count; ++i) {
+      gl[blocks[5].first + i] = -kInf;
+      gu[blocks[5].first + i] = 0.0;
+    }
+  }
+
+  // Pattern: one structural pass over every row with every candidate phase.
+  Task t0;
+  t0.goal = Eigen::Vector3d(1.0, 0.0, 0.0);
+  task = t0;
+  Eigen::VectorXd x(n);
+  building.assign(m, {});
+  structure = true;
+  acc.assign(static_cast<size_t>(6) * n, 0.0);
+  g_scratch.assign(m, 0.0);
+  grad_scratch.assign(n, 0.0);
+  x_scratch = Eigen::VectorXd::Zero(n);
+  x.setZero();
+  // Values do not matter for the pattern, but keep the times at their nominal values.
+  eval_rows(x.data(), nullptr, reinterpret_cast<double*>(1));
+  structure = false;
+  row_ptr.assign(m + 1, 0);
+  for (int r = 0; r < m; ++r) {
+    std::vector<int>& c = building[r];
+    std::sort(c.begin(), c.end());
+    c.erase(std::unique(c.begin(), c.end()), c.end());
+    row_ptr[r + 1] = row_ptr[r] + static_cast<int>(c.size());
+    for (int col : c) {
+      cols.push_back(col);
+      rows_of_entry.push_back(r);
+    }
+  }
+  building.clear();
+  building.shrink_to_fit();
+}
+
+void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
+  if (!structure) load(x);
+  g_out = g;
+  jac_out = jac;
+  want_jac = jac != nullptr;
+  const int npts = num_seg + 1;
+  const double mass = robot.mass;
+  Lin3 r, rdd, e, ed, edd, p, fq;
+  std::array<Lin3, kNumFeet> feet, forces;
+
+  // Single-rigid-body dynamics: m rddot = sum f + m g; I w' + w x I w = sum (p - r) x f. At the
+  // middle of each base segment: a cubic's acceleration is linear, so its mean over the segment
+  // (the velocity change) is the midpoint value and the base cannot gain momentum between
+  // collocation points, as it can when only a segment's start is constrained.
+  for (int k = 0; k < num_seg; ++k) {
+    const double t = (k + 0.5) * spec.dt;
+    begin(blocks[0].first + 6 * k);
+    base(t, false, 0, r);
+    base(t, false, 2, rdd);
+    base(t, true, 0, e);
+    base(t, true, 1, ed);
+    base(t, true, 2, edd);
+    Eigen::Vector3d fsum = Eigen::Vector3d::Zero(), msum = Eigen::Vector3d::Zero();
+    for (int f = 0; f < kNumFeet; ++f) {
+      foot(f, t, feet[f]);
+      force(f, t, forces[f]);
+      fsum += forces[f].v;
+      msum += (feet[f].v - r.v).cross(forces[f].v);
+    }
+    const Eigen::Vector3d lin = rdd.v - fsum / mass - Eigen::Vector3d(0, 0, -kGravity);
+    const Euler eu(e.v);
+    const Eigen::Matrix3d iw = eu.r * robot.inertia * eu.r.transpose();
+    const Eigen::Vector3d w = eu.e * ed.v;
+    Eigen::Matrix3d edot = Eigen::Matrix3d::Zero();
+    for (int j = 0; j < 3; ++j) edot += eu.de[j] * ed.v[j];
+    const Eigen::Vector3d wd = eu.e * edd.v + edot * ed.v;
+    const Eigen::Vector3d iww = iw * w;
+    const Eigen::Vector3d ang = iw * wd + w.cross(iww) - msum;
+    for (int i = 0; i < 3; ++i) {
+      set_g(i, lin[i]);
+      set_g(3 + i, ang[i]);
+    }
+    if (want_jac) {
+      add_lin(0, Eigen::Matrix3d::Identity(), rdd);
+      for (int f = 0; f < kNumFeet; ++f) add_lin(0, Eigen::Matrix3d(-Eigen::Matrix3d::Identity() / mass), forces[f]);
+      // Angular: d/d(edd) = Iw E; d/d(ed_j) and d/d(e_j) column by column.
+      const Eigen::Matrix3d wx = skew(w), iwwx = skew(iww);
+      Eigen::Matrix3d j_edd = iw * eu.e, j_ed, j_e;
+      for (int j = 0; j < 3; ++j) {
+        const Eigen::Vector3d dw = eu.e.col(j);
+        const Eigen::Vector3d dwd = edot.col(j) + eu.de[j] * ed.v;
+        j_ed.col(j) = iw * dwd + dw.cross(iww) + wx * (iw * dw);
+        const Eigen::Matrix3d diw =
+            eu.dr[j] * robot.inertia * eu.r.transpose() + eu.r * robot.inertia * eu.dr[j].transpose();
+        Eigen::Matrix3d edot_j = Eigen::Matrix3d::Zero();
+        for (int l = 0; l < 3; ++l) edot_j += eu.dde[j][l] * ed.v[l];
+        const Eigen::Vector3d dw_e = eu.de[j] * ed.v;
+        const Eigen::Vector3d dwd_e = eu.de[j] * edd.v + edot_j * ed.v;
+        j_e.col(j) = diw * wd + iw * dwd_e + dw_e.cross(iww) + wx * (diw * w + iw * dw_e);
+      }
+      (void)iwwx;
+      add_lin(3, j_edd, edd);
+      add_lin(3, j_ed, ed);
+      add_lin(3, j_e, e);
+      Eigen::Matrix3d j_r = Eigen::Matrix3d::Zero();
+      for (int f = 0; f < kNumFeet; ++f) {
+        const Eigen::Matrix3d fx = skew(forces[f].v);
+        j_r -= fx;
+        add_lin(3, fx, feet[f]);
+        add_lin(3, Eigen::Matrix3d(-skew(feet[f].v - r.v)), forces[f]);
+      }
+      add_lin(3, j_r, r);
+    }
+    flush(6);
+  }
+
+  // Kinematic box: R^T (p - r) - nominal within +-box_half; base clearance r_z - p_z.
+  for (int k = 0; k < npts; ++k) {
+    const double t = k * spec.dt;
+    base(t, false, 0, r);
+    base(t, true, 0, e);
+    const Euler eu(e.v);
+    for (int f = 0; f < kNumFeet; ++f) {
+      foot(f, t, p);
+      const Eigen::Vector3d rel = p.v - r.v;
+      begin(blocks[1].first + 3 * (k * kNumFeet + f));
+      const Eigen::Vector3d box = eu.r.transpose() * rel - robot.nominal_foot[f];
+      for (int d = 0; d < 3; ++d) set_g(d, box[d]);
+      if (want_jac) {
+        const Eigen::Matrix3d rt = eu.r.transpose();
+        add_lin(0, rt, p);
+        add_lin(0, Eigen::Matrix3d(-rt), r);
+        Eigen::Matrix3d j_e;
+        for (int j = 0; j < 3; ++j) j_e.col(j) = eu.dr[j].transpose() * rel;
+        add_lin(0, j_e, e);
+      }
+      flush(3);
+      begin(blocks[2].first + k * kNumFeet + f);
+      set_g(0, r.v.z() - p.v.z());
+      if (want_jac) {
+        const Eigen::RowVector3d ez(0, 0, 1);
+        add_lin(0, ez, r);
+        add_lin(0, Eigen::RowVector3d(-ez), p);
+      }
+      flush(1);
+    }
+  }
+
+  // Footholds on the (smoothed) terrain.
+  for (size_t i = 0; i < stance_nodes.size(); ++i) {
+    const int id = stance_nodes[i];
+    begin(blocks[3].first + static_cast<int>(i));
+    const Eigen::Vector3d q = value(id);
+    Eigen::Vector2d grad;
+    set_g(0, q.z() - map.smooth_height(q.x(), q.y(), &grad));
+    add(0, slot(id, 0), -grad.x());
+    add(0, slot(id, 1), -grad.y());
+    add(0, slot(id, 2), 1.0);
+    flush(1);
+  }
+  // Swing apex above both neighbouring footholds.
+  int apex_index = 0;
+  for (int f = 0; f < kNumFeet; ++f) {
+    for (const Phase& ph : phases[f]) {
+      if (ph.stance) continue;
+      begin(blocks[4].first + 2 * apex_index++);
+      const double z = value(ph.foot_node).z();
+      set_g(0, z - value(ph.prev).z());
+      set_g(1, z - value(ph.next).z());
+      add(0, slot(ph.foot_node, 2), 1.0);
+      add(0, slot(ph.prev, 2), -1.0);
+      add(1, slot(ph.foot_node, 2), 1.0);
+      add(1, slot(ph.next, 2), -1.0);
+      flush(2);
+    }
+  }
+  // Friction pyramid at the force nodes (terrain surfaces are horizontal where feet stand).
+  const double mu = robot.friction;
+  for (size_t i = 0; i < force_nodes.size(); ++i) {
+    const int id = force_nodes[i];
+    begin(blocks[5].first + 4 * static_cast<int>(i));
+    const Eigen::Vector3d fv = value(id);
+    for (int d = 0; d < 2; ++d) {
+      set_g(2 * d, fv[d] - mu * fv.z());
+      set_g(2 * d + 1, -fv[d] - mu * fv.z());
+      add(2 * d, slot(id, d), 1.0);
+      add(2 * d, slot(id, 2), -mu);
+      add(2 * d + 1, slot(id, d), -1.0);
+      add(2 * d + 1, slot(id, 2), -mu);
+    }
+    flush(4);
+  }
+  g_out = nullptr;
+  jac_out = nullptr;
+}
+
+double Formulation::Impl::cost_term(int term, double* grad) {
+  const CostWeights& w = spec.costs;
+  const double wd = w.derivative_weight;
+  double total = 0.0;
+  Eigen::Matrix4d g0, dg0, g1, dg1, g2, dg2;
+  // Integral over one segment of one dimension: (p^(k) - ref)^2 + wd (p^(k+1))^2, weight wt.
+  auto integral = [&](int a, int b, int d, int t0, int t1, double fa, double fb, int k,
+                      double ref, double wt) {
+    const double h = (fb - fa) * (time_val[t1] - time_val[t0]);
+    hermite::gram(k, h, g0, dg0);
+    hermite::gram(k + 1, h, g1, dg1);
+    const Eigen::Matrix4d q = g0 + wd * g1, dq = dg0 + wd * dg1;
+    const Eigen::Vector4d nv(node_val[a * 6 + d], node_val[a * 6 + 3 + d], node_val[b * 6 + d],
+                             node_val[b * 6 + 3 + d]);
+    Eigen::Vector4d c = Eigen::Vector4d::Zero(), dc = Eigen::Vector4d::Zero();
+    if (ref != 0.0 && k == 0) {
+      c = hermite::integral(h);
+      dc = hermite::integral_dh(h);
+    }
+    const double j = nv.dot(q * nv) - 2 * ref * c.dot(nv) + ref * ref * h;
+    total += wt * j;
+    if (!grad) return;
+    const Eigen::Vector4d dn = wt * (2 * q * nv - 2 * ref * c);
+    const int vars[4] = {slot(a, d), slot(a, 3 + d), slot(b, d), slot(b, 3 + d)};
+    for (int i = 0; i < 4; ++i) {
+      if (vars[i] >= 0) grad[vars[i]] += dn[i];
+    }
+    const double djdh = wt * (nv.dot(dq * nv) - 2 * ref * dc.dot(nv) + ref * ref);
+    if (time_var[t0] >= 0) grad[time_var[t0]] -= (fb - fa) * djdh;
+    if (time_var[t1] >= 0) grad[time_var[t1]] += (fb - fa) * djdh;
+  };
+  auto base_segments = [&](bool angular, int d, double wt) {
+    const std::vector<int>& nodes = angular ? base_ang : base_lin;
+    for (int k = 0; k < num_seg; ++k) {
+      integral(nodes[k], nodes[k + 1], d, zero_time, end_time, k * spec.dt / spec.horizon,
+               (k + 1) * spec.dt / spec.horizon, 1, 0.0, wt);
+    }
+  };
+  auto force_segments = [&](int d, double ref, double wt) {
+    for (int f = 0; f < kNumFeet; ++f) {
+      for (const Phase& ph : phases[f]) {
+        if (!ph.stance) continue;
+        for (int i = 0; i < 3; ++i) {
+          integral(ph.force[i], ph.force[i + 1], d, ph.t0, ph.t1, i / 3.0, (i + 1) / 3.0, 0, ref, wt);
+        }
+      }
+    }
+  };
+  switch (term) {
+    case 0:
+      if (w.base_z_velocity > 0) base_segments(false, 2, w.base_z_velocity);
+      break;
+    case 1:
+      if (w.base_angular_velocity > 0) {
+        for (int d = 0; d < 3; ++d) base_segments(true, d, w.base_angular_velocity);
+      }
+      break;
+    case 2:
+      if (w.force > 0) {
+        force_segments(0, 0.0, w.force);
+        force_segments(1, 0.0, w.force);
+      }
+      break;
+    case 3:
+      if (w.normal_force > 0) {
+        // Desired normal force: the weight shared by the feet a gait has down on average.
+        const double share = spec.gait == Gait::kTrot ? 2.0 : 3.0;
+        force_segments(2, robot.mass * kGravity / share, w.normal_force);
+      }
+      break;
+    case 4:
+      if (w.edge > 0) {
+        for (int id : stance_nodes) {
+          const Eigen::Vector3d q = value(id);
+          Eigen::Vector2d gr;
+          total += w.edge * map.edge_penalty(q.x(), q.y(), w.edge_sigma, grad ? &gr : nullptr);
+          if (grad) {
+            grad[slot(id, 0)] += w.edge * gr.x();
+            grad[slot(id, 1)] += w.edge * gr.y();
+          }
+        }
+      }
+      break;
+    case 5:
+      if (w.swing_height > 0) {
+        for (int f = 0; f < kNumFeet; ++f) {
+          for (const Phase& ph : phases[f]) {
+            if (ph.stance) continue;
+            const double dz = value(ph.foot_node).z() -
+                              0.5 * (value(ph.prev).z() + value(ph.next).z()) - spec.swing_clearance;
+            total += w.swing_height * dz * dz;
+            if (!grad) continue;
+            const double gz = 2 * w.swing_height * dz;
+            if (slot(ph.foot_node, 2) >= 0) grad[slot(ph.foot_node, 2)] += gz;
+            if (slot(ph.prev, 2) >= 0) grad[slot(ph.prev, 2)] -= 0.5 * gz;
+            if (slot(ph.next, 2) >= 0) grad[slot(ph.next, 2)] -= 0.5 * gz;
+          }
+        }
+      }
+      break;
+    default:
+      break;
+  }
+  return total;
+}
+
+// ---- Formulation ----
+
+Formulation::Formulation(const ProblemSpec& spec, const RobotParams& robot,
+                         const terrain::HeightMap& map)
+    : impl_(std::make_unique<Impl>(spec, robot, map)) {
+  impl_->build();
+  Task t;
+  t.goal = Eigen::Vector3d(1.0, 0.0, 0.0);
+  set_task(t);
+}
+
+Formulation::~Formulation() = default;
+
+const ProblemSpec& Formulation::spec() const { return impl_->spec; }
+const RobotParams& Formulation::robot() const { return impl_->robot; }
+const terrain::HeightMap& Formulation::terrain() const { return impl_->map; }
+int Formulation::num_variables() const { return impl_->n; }
+int Formulation::num_constraints() const { return impl_->m; }
+int Formulation::jacobian_nonzeros() const { return static_cast<int>(impl_->cols.size()); }
+std::array<int, 4> Formulation::variable_counts() const { return impl_->counts; }
+const std::vector<Block>& Formulation::constraint_blocks() const { return impl_->blocks; }
+const Task& Formulation::task() const { return impl_->task; }
+const Eigen::VectorXd& Formulation::x_lower() const { return impl_->xl; }
+const Eigen::VectorXd& Formulation::x_upper() const { return impl_->xu; }
+const Eigen::VectorXd& Formulation::g_lower() const { return impl_->gl; }
+const Eigen::VectorXd& Formulation::g_upper() const { return impl_->gu; }
+
+void Formulation::set_task(const Task& task) {
+  Impl& s = *impl_;
+  s.task = task;
+  const double hc = s.robot.com_height();
+  auto fix = [&](int node, int k, double v) {
+    const int var = s.slot(node, k);
+    if (var >= 0) s.xl[var] = s.xu[var] = v;
+  };
+  const Eigen::Vector3d ends[2] = {task.start, task.goal};
+  const int nodes[2] = {0, s.num_seg};
+  for (int i = 0; i < 2; ++i) {
+    const double z = s.map.smooth_height(ends[i].x(), ends[i].y()) + hc;
+    const int lin = s.base_lin[nodes[i]], ang = s.base_ang[nodes[i]];
+    fix(lin, 0, ends[i].x());
+    fix(lin, 1, ends[i].y());
+    fix(lin, 2, z);
+    fix(ang, 0, 0.0);
+    fix(ang, 1, 0.0);
+    fix(ang, 2, ends[i].z());
+    for (int k = 3; k < 6; ++k) {
+      fix(lin, k, 0.0);
+      fix(ang, k, 0.0);
+    }
+  }
+  // The feet start where they stand: nominal stance under the start pose.
+  const Eigen::Matrix3d rz = yaw_rotation(task.start.z());
+  for (int f = 0; f < kNumFeet; ++f) {
+    const int id = s.phases[f].front().foot_node;
+    const Eigen::Vector3d p = Eigen::Vector3d(task.start.x(), task.start.y(), 0) + rz * s.robot.nominal_foot[f];
+    fix(id, 0, p.x());
+    fix(id, 1, p.y());
+  }
+  if (s.spec.variant == Variant::kFixFeet) {
+    // Fixed footholds and apex x, y: take them from the heuristic (stored in the constants).
+    heuristic(s.x_scratch);
+  }
+}
+
+void Formulation::heuristic(Eigen::Ref<Eigen::VectorXd> x) const {
+  Impl& s = *impl_;
+  const Task& task = s.task;
+  const double T = s.spec.horizon, hc = s.robot.com_height();
+  const double z0 = s.map.smooth_height(task.start.x(), task.start.y()) + hc;
+  const double z1 = s.map.smooth_height(task.goal.x(), task.goal.y()) + hc;
+  auto pose = [&](double t) {
+    const double a = std::clamp(t / T, 0.0, 1.0);
+    Eigen::Vector4d p;
+    p.head<3>() = (1 - a) * task.start + a * task.goal;
+    p[3] = (1 - a) * z0 + a * z1;
+    return p;  // x, y, yaw, z
+  };
+  x.setZero();
+  auto put = [&](int node, int k, double v) {
+    const int var = s.slot(node, k);
+    if (var >= 0) x[var] = v;
+    s.node_val[node * 6 + k] = v;  // constants (kFixFeet footholds) follow the heuristic too
+  };
+  const Eigen::Vector3d vel((task.goal.x() - task.start.x()) / T, (task.goal.y() - task.start.y()) / T,
+                            (z1 - z0) / T);
+  const double yaw_rate = (task.goal.z() - task.start.z()) / T;
+  for (int k = 0; k <= s.num_seg; ++k) {
+    const Eigen::Vector4d p = pose(k * s.spec.dt);
+    const bool end = k == 0 || k == s.num_seg;
+    put(s.base_lin[k], 0, p.x());
+    put(s.base_lin[k], 1, p.y());
+    put(s.base_lin[k], 2, p[3]);
+    put(s.base_ang[k], 2, p.z());
+    for (int d = 0; d < 3; ++d) put(s.base_lin[k], 3 + d, end ? 0.0 : vel[d]);
+    put(s.base_ang[k], 5, end ? 0.0 : yaw_rate);
+  }
+  auto foothold = [&](int f, double t) {
+    const Eigen::Vector4d p = pose(t);
+    Eigen::Vector3d q = Eigen::Vector3d(p.x(), p.y(), 0) + yaw_rotation(p.z()) * s.robot.nominal_foot[f];
+    q.z() = s.map.smooth_height(q.x(), q.y());
+    return q;
+  };
+  auto in_stance = [&](double t) {
+    int c = 0;
+    for (int f = 0; f < kNumFeet; ++f) {
+      for (const Impl::Phase& ph : s.phases[f]) {
+        if (ph.stance && t >= ph.nominal_t0 - 1e-9 && t <= ph.nominal_t1 + 1e-9) {
+          ++c;
+          break;
+        }
+      }
+    }
+    return std::max(c, 1);
+  };
+  for (int f = 0; f < kNumFeet; ++f) {
+    std::vector<Impl::Phase>& ph = s.phases[f];
+    const int np = static_cast<int>(ph.size());
+    for (int p = 0; p < np; ++p) {
+      if (!ph[p].stance) continue;
+      const double t = p == 0 ? 0.0 : (p == np - 1 ? T : 0.5 * (ph[p].nominal_t0 + ph[p].nominal_t1));
+      const Eigen::Vector3d q = foothold(f, t);
+      for (int d = 0; d < 3; ++d) put(ph[p].foot_node, d, q[d]);
+      for (int i = 0; i < 4; ++i) {
+        if (ph[p].force[i] == s.zero_node) continue;
+        const double tn = ph[p].nominal_t0 + i / 3.0 * (ph[p].nominal_t1 - ph[p].nominal_t0);
+        put(ph[p].force[i], 2, s.robot.mass * kGravity / in_stance(tn));
+      }
+    }
+    for (int p = 0; p < np; ++p) {
+      if (ph[p].stance) continue;
+      const Eigen::Vector3d a = s.value(ph[p].prev), b = s.value(ph[p].next);
+      const double dur = ph[p].nominal_t1 - ph[p].nominal_t0;
+      put(ph[p].foot_node, 0, 0.5 * (a.x() + b.x()));
+      put(ph[p].foot_node, 1, 0.5 * (a.y() + b.y()));
+      put(ph[p].foot_node, 2, std::max(a.z(), b.z()) + s.spec.swing_clearance + 0.02);
+      put(ph[p].foot_node, 3, (b.x() - a.x()) / dur);
+      put(ph[p].foot_node, 4, (b.y() - a.y()) / dur);
+    }
+  }
+  for (int f = 0; f < kNumFeet; ++f) {
+    for (const Impl::Phase& ph : s.phases[f]) {
+      if (s.time_var[ph.t1] >= 0) x[s.time_var[ph.t1]] = ph.nominal_t1;
+    }
+  }
+  // Inside the bounds (the task fixes some of the above).
+  x = x.cwiseMax(s.xl).cwiseMin(s.xu);
+}
+
+double Formulation::cost(const double* x) {
+  impl_->load(x);
+  double c = 0.0;
+  for (int t = 0; t < num_cost_terms(); ++t) c += impl_->cost_term(t, nullptr);
+  return c;
+}
+
+void Formulation::cost_gradient(const double* x, double* grad) {
+  impl_->load(x);
+  std::fill(grad, grad + impl_->n, 0.0);
+  for (int t = 0; t < num_cost_terms(); ++t) impl_->cost_term(t, grad);
+}
+
+int Formulation::num_cost_terms() const { return 6; }
+
+std::string Formulation::cost_term_name(int term) const {
+  static const char* names[] = {"base_z_velocity", "base_angular_velocity", "force",
+                                "normal_force",    "edge",                  "swing_height"};
+  return term >= 0 && term < 6 ? names[term] : "unknown";
+}
+
+double Formulation::cost_term(int term, const double* x, double* grad) {
+  impl_->load(x);
+  return impl_->cost_term(term, grad);
+}
+
+void Formulation::constraints(const double* x, double* g) { impl_->eval_rows(x, g, nullptr); }
+
+void Formulation::jacobian_structure(int* rows, int* cols) const {
+  std::copy(impl_->rows_of_entry.begin(), impl_->rows_of_entry.end(), rows);
+  std::copy(impl_->cols.begin(), impl_->cols.end(), cols);
+}
+
+void Formulation::jacobian_values(const double* x, double* values) {
+  impl_->eval_rows(x, nullptr, values);
+}
+
+double Formulation::max_violation(const double* x) {
+  Impl& s = *impl_;
+  s.eval_rows(x, s.g_scratch.data(), nullptr);
+  double v = 0.0;
+  for (int i = 0; i < s.m; ++i) v = std::max({v, s.gl[i] - s.g_scratch[i], s.g_scratch[i] - s.gu[i]});
+  for (int i = 0; i < s.n; ++i) v = std::max({v, s.xl[i] - x[i], x[i] - s.xu[i]});
+  return v;
+}
+
+State Formulation::sample(const double* x, double t) {
+  Impl& s = *impl_;
+  s.load(x);
+  Lin3 q;
+  State st;
+  s.base(t, false, 0, q);
+  st.com = q.v;
+  s.base(t, false, 1, q);
+  st.com_velocity = q.v;
+  s.base(t, true, 0, q);
+  st.euler = q.v;
+  s.base(t, true, 1, q);
+  st.euler_rate = q.v;
+  st.angular_velocity = Euler(st.euler).e * st.euler_rate;
+  for (int f = 0; f < kNumFeet; ++f) {
+    s.foot(f, t, q);
+    st.foot[f] = q.v;
+    s.force(f, t, q);
+    st.force[f] = q.v;
+    st.contact[f] = s.phases[f][s.phase_of(f, t)].stance;
+  }
+  return st;
+}
+
+}  // namespace stride::nlp

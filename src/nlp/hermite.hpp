@@ -1,0 +1,81 @@
+// Cubic Hermite segments: evaluation with derivatives with respect to the node values and the
+// segment's duration, and the closed-form integrals of squared values and derivatives (the Gram
+// matrices) used by the integral costs. Internal to the nlp module.
+#pragma once
+
+#include <Eigen/Core>
+#include <cmath>
+
+namespace stride::nlp::hermite {
+
+// A segment p(tau) on [0, h] from nodes (x0, v0) to (x1, v1). For derivative order o of p at tau,
+// basis() gives d p^(o) / d (x0, v0, x1, v1) and dh() the 4 coefficients of
+// d p^(o) / d h = dh . (x0, v0, x1, v1). d p^(o) / d tau is p^(o+1).
+struct Basis {
+  Eigen::Vector4d value;  // d p^(o) / d n
+  Eigen::Vector4d dtau;   // d p^(o+1) / d n (so that d p^(o)/d tau = dtau . n)
+  Eigen::Vector4d dh;     // d/dh of value (as a row acting on n)
+};
+
+inline Basis basis(double tau, double h, int order) {
+  // p = a0 + a1 tau + a2 tau^2 + a3 tau^3 with a = C(h) n.
+  const double ih = 1.0 / h, ih2 = ih * ih, ih3 = ih2 * ih, ih4 = ih3 * ih;
+  Eigen::Matrix4d c, dc;  // rows a0..a3, columns x0, v0, x1, v1
+  c << 1, 0, 0, 0,  //
+      0, 1, 0, 0,   //
+      -3 * ih2, -2 * ih, 3 * ih2, -ih,  //
+      2 * ih3, ih2, -2 * ih3, ih2;
+  dc << 0, 0, 0, 0,  //
+      0, 0, 0, 0,    //
+      6 * ih3, 2 * ih2, -6 * ih3, ih2,  //
+      -6 * ih4, -2 * ih3, 6 * ih4, -2 * ih3;
+  // m(o)_j = d^o/dtau^o tau^j.
+  auto monomials = [tau](int o) {
+    const double t2 = tau * tau;
+    switch (o) {
+      case 0:
+        return Eigen::Vector4d(1, tau, t2, t2 * tau);
+      case 1:
+        return Eigen::Vector4d(0, 1, 2 * tau, 3 * t2);
+      case 2:
+        return Eigen::Vector4d(0, 0, 2, 6 * tau);
+      default:
+        return Eigen::Vector4d(0, 0, 0, 6);
+    }
+  };
+  Basis b;
+  const Eigen::Vector4d m = monomials(order), m1 = monomials(order + 1);
+  b.value = c.transpose() * m;
+  b.dtau = c.transpose() * m1;
+  b.dh = dc.transpose() * m;
+  return b;
+}
+
+// Gram matrices G_k(h) with integral_0^h (p^(k))^2 dtau = n^T G_k n, k = 0, 1, 2, and dG/dh.
+// Each entry is a constant times h^(b_k + e_i + e_j), e = 1 for the two rate entries.
+inline void gram(int k, double h, Eigen::Matrix4d& g, Eigen::Matrix4d& dg) {
+  static const double k0[4][4] = {{156, 22, 54, -13}, {22, 4, 13, -3}, {54, 13, 156, -22},
+                                  {-13, -3, -22, 4}};
+  static const double k1[4][4] = {{36, 3, -36, 3}, {3, 4, -3, -1}, {-36, -3, 36, -3},
+                                  {3, -1, -3, 4}};
+  static const double k2[4][4] = {{12, 6, -12, 6}, {6, 4, -6, 2}, {-12, -6, 12, -6},
+                                  {6, 2, -6, 4}};
+  const double(*kk)[4] = k == 0 ? k0 : (k == 1 ? k1 : k2);
+  const double scale = k == 0 ? 1.0 / 420 : (k == 1 ? 1.0 / 30 : 1.0);
+  const int base = k == 0 ? 1 : (k == 1 ? -1 : -3);
+  static const int e[4] = {0, 1, 0, 1};
+  for (int i = 0; i < 4; ++i) {
+    for (int j = 0; j < 4; ++j) {
+      const int p = base + e[i] + e[j];
+      const double hp = std::pow(h, p);
+      g(i, j) = scale * kk[i][j] * hp;
+      dg(i, j) = scale * kk[i][j] * p * hp / h;
+    }
+  }
+}
+
+// integral_0^h p dtau = c . n, and dc/dh.
+inline Eigen::Vector4d integral(double h) { return {h / 2, h * h / 12, h / 2, -h * h / 12}; }
+inline Eigen::Vector4d integral_dh(double h) { return {0.5, h / 6, 0.5, -h / 6}; }
+
+}  // namespace stride::nlp::hermite

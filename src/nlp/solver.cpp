@@ -1,0 +1,223 @@
+// The Ipopt bridge: a TNLP that forwards to Formulation, per-iteration timing from Ipopt's
+// intermediate callback, and the status mapping.
+#include "stride/nlp/solver.hpp"
+
+#include <IpIpoptApplication.hpp>
+#include <IpTNLP.hpp>
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "stride/core/clock.hpp"
+
+namespace stride::nlp {
+
+const char* status_name(SolveStatus status) {
+  switch (status) {
+    case SolveStatus::kConverged:
+      return "converged";
+    case SolveStatus::kMaxIter:
+      return "max_iter";
+    case SolveStatus::kInfeasible:
+      return "infeasible";
+    case SolveStatus::kError:
+      return "error";
+  }
+  return "error";
+}
+
+SolveStatus map_ipopt_status(int s) {
+  switch (static_cast<Ipopt::ApplicationReturnStatus>(s)) {
+    case Ipopt::Solve_Succeeded:
+    case Ipopt::Solved_To_Acceptable_Level:
+    case Ipopt::Feasible_Point_Found:
+      return SolveStatus::kConverged;
+    case Ipopt::Maximum_Iterations_Exceeded:
+    case Ipopt::Maximum_CpuTime_Exceeded:
+      return SolveStatus::kMaxIter;
+    // Ipopt gave up on feasibility: locally infeasible, restoration failed, or the iterates ran
+    // away (a task the formulation cannot reach).
+    case Ipopt::Infeasible_Problem_Detected:
+    case Ipopt::Restoration_Failed:
+    case Ipopt::Diverging_Iterates:
+      return SolveStatus::kInfeasible;
+    case Ipopt::Search_Direction_Becomes_Too_Small:
+    case Ipopt::User_Requested_Stop:
+    case Ipopt::Error_In_Step_Computation:
+    case Ipopt::Not_Enough_Degrees_Of_Freedom:
+    case Ipopt::Invalid_Problem_Definition:
+    case Ipopt::Invalid_Option:
+    case Ipopt::Invalid_Number_Detected:
+    case Ipopt::Unrecoverable_Exception:
+    case Ipopt::NonIpopt_Exception_Thrown:
+    case Ipopt::Insufficient_Memory:
+    case Ipopt::Internal_Error:
+      return SolveStatus::kError;
+  }
+  return SolveStatus::kError;
+}
+
+namespace {
+
+class Adapter : public Ipopt::TNLP {
+ public:
+  Adapter(Formulation& nlp) : nlp_(nlp), x0_(nlp.num_variables()), x_(nlp.num_variables()) {}
+
+  Eigen::VectorXd& x0() { return x0_; }
+  const Eigen::VectorXd& x() const { return x_; }
+  void start_clock() {
+    t_start_ = core::now_ns();
+    t_first_ = t_last_ = t_start_;
+    iterations_ = 0;
+    objective_ = 0.0;
+  }
+  std::int64_t t_start() const { return t_start_; }
+  std::int64_t t_first() const { return t_first_; }
+  std::int64_t t_last() const { return t_last_; }
+  int iterations() const { return iterations_; }
+  double objective() const { return objective_; }
+
+  bool get_nlp_info(Ipopt::Index& n, Ipopt::Index& m, Ipopt::Index& nnz_jac, Ipopt::Index& nnz_h,
+                    IndexStyleEnum& style) override {
+    n = nlp_.num_variables();
+    m = nlp_.num_constraints();
+    nnz_jac = nlp_.jacobian_nonzeros();
+    nnz_h = 0;
+    style = C_STYLE;
+    return true;
+  }
+  bool get_bounds_info(Ipopt::Index n, Ipopt::Number* xl, Ipopt::Number* xu, Ipopt::Index m,
+                       Ipopt::Number* gl, Ipopt::Number* gu) override {
+    std::copy_n(nlp_.x_lower().data(), n, xl);
+    std::copy_n(nlp_.x_upper().data(), n, xu);
+    std::copy_n(nlp_.g_lower().data(), m, gl);
+    std::copy_n(nlp_.g_upper().data(), m, gu);
+    return true;
+  }
+  bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool, Ipopt::Number*,
+                          Ipopt::Number*, Ipopt::Index, bool, Ipopt::Number*) override {
+    if (init_x) std::copy_n(x0_.data(), n, x);
+    return true;
+  }
+  bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& f) override {
+    f = nlp_.cost(x);
+    return std::isfinite(f);
+  }
+  bool eval_grad_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number* g) override {
+    nlp_.cost_gradient(x, g);
+    return true;
+  }
+  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Number* g) override {
+    nlp_.constraints(x, g);
+    return true;
+  }
+  bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index,
+                  Ipopt::Index* rows, Ipopt::Index* cols, Ipopt::Number* values) override {
+    if (values == nullptr) {
+      nlp_.jacobian_structure(rows, cols);
+    } else {
+      nlp_.jacobian_values(x, values);
+    }
+    return true;
+  }
+  bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
+                             Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number,
+                             Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
+                             const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    const std::int64_t t = core::now_ns();
+    if (iter == 1) t_first_ = t;
+    t_last_ = t;
+    iterations_ = iter;
+    return true;
+  }
+  void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
+                         const Ipopt::Number*, const Ipopt::Number*, Ipopt::Index,
+                         const Ipopt::Number*, const Ipopt::Number*, Ipopt::Number obj,
+                         const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    std::copy_n(x, n, x_.data());
+    objective_ = obj;
+  }
+
+ private:
+  Formulation& nlp_;
+  Eigen::VectorXd x0_, x_;
+  std::int64_t t_start_ = 0, t_first_ = 0, t_last_ = 0;
+  int iterations_ = 0;
+  double objective_ = 0.0;
+};
+
+}  // namespace
+
+struct Solver::Impl {
+  Formulation& nlp;
+  SolverOptions options;
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
+  Ipopt::SmartPtr<Adapter> adapter;
+  SolveResult result;
+  Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
+};
+
+Solver::Solver(Formulation& nlp, const SolverOptions& options)
+    : impl_(std::make_unique<Impl>(nlp, options)) {
+  Impl& s = *impl_;
+  s.app = IpoptApplicationFactory();
+  Ipopt::OptionsList& o = *s.app->Options();
+  o.SetIntegerValue("print_level", options.print_level);
+  o.SetStringValue("sb", "yes");  // no banner
+  o.SetIntegerValue("max_iter", options.max_iter);
+  o.SetNumericValue("tol", options.tol);
+  o.SetNumericValue("constr_viol_tol", options.constraint_tol);
+  o.SetNumericValue("acceptable_constr_viol_tol", options.constraint_tol);
+  o.SetNumericValue("dual_inf_tol", 1e2);
+  o.SetNumericValue("compl_inf_tol", 1e-2);
+  o.SetNumericValue("max_cpu_time", options.max_cpu_s);
+  o.SetStringValue("jacobian_approximation", "exact");
+  o.SetStringValue("hessian_approximation", "limited-memory");
+  o.SetStringValue("linear_solver", "mumps");
+  if (s.app->Initialize() != Ipopt::Solve_Succeeded) {
+    throw std::runtime_error("nlp: Ipopt failed to initialize");
+  }
+  s.adapter = new Adapter(nlp);
+  s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());
+}
+
+Solver::~Solver() = default;
+
+const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
+  Impl& s = *impl_;
+  s.adapter->x0() = x0;
+  s.adapter->start_clock();
+  Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);
+  const Ipopt::ApplicationReturnStatus rs = s.app->OptimizeTNLP(tnlp);
+  const std::int64_t t_end = core::now_ns();
+  SolveResult& r = s.result;
+  r.ipopt_status = static_cast<int>(rs);
+  r.status = map_ipopt_status(r.ipopt_status);
+  r.iterations = s.adapter->iterations();
+  r.solve_ms = (t_end - s.adapter->t_start()) / 1e6;
+  r.first_iter_ms = r.iterations > 0 ? (s.adapter->t_first() - s.adapter->t_start()) / 1e6 : r.solve_ms;
+  r.mean_iter_ms = r.iterations > 0 ? r.solve_ms / r.iterations : r.solve_ms;
+  r.x = s.adapter->x();
+  r.cost = s.nlp.cost(r.x.data());
+  r.max_violation = s.nlp.max_violation(r.x.data());
+  // Converged means feasible to the tolerance, whatever Ipopt says about optimality.
+  if (r.status == SolveStatus::kConverged && r.max_violation > s.options.constraint_tol) {
+    r.status = SolveStatus::kInfeasible;
+  }
+  if (r.status == SolveStatus::kMaxIter && r.max_violation <= s.options.constraint_tol &&
+      !s.nlp.spec().costs.any()) {
+    r.status = SolveStatus::kConverged;  // a feasibility problem is solved when it is feasible
+  }
+  double fmax = 0.0;
+  const double T = s.nlp.spec().horizon;
+  for (int k = 0; k <= 1000; ++k) {
+    const State st = s.nlp.sample(r.x.data(), T * k / 1000.0);
+    for (int f = 0; f < kNumFeet; ++f) fmax = std::max(fmax, st.force[f].norm());
+  }
+  r.max_force_n = fmax;
+  return r;
+}
+
+const SolveResult& Solver::result() const { return impl_->result; }
+
+}  // namespace stride::nlp

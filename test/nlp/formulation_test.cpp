@@ -1,0 +1,139 @@
+// The NLP formulation: variable counts against the paper's formula, and every constraint block's
+// Jacobian and every cost term's gradient against central finite differences at random points.
+#include "stride/nlp/formulation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "stride/config/board.hpp"
+
+namespace stride::nlp {
+namespace {
+
+const RobotParams& robot() {
+  static const RobotParams p = robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
+  return p;
+}
+
+int paper_count(double horizon, int steps, bool timing) {
+  return static_cast<int>(std::lround(12 * horizon / 0.1)) + 20 * steps + 120 + (timing ? 2 * steps : 0);
+}
+
+// The paper's N = 12 T/dt + 20 S + 120 (+ 2 S) holds exactly for this layout: 12 per base node
+// with T/dt + 1 nodes (12 T/dt + 12); per foot with k swings, 3 per foothold (k + 1) and 5 per
+// apex (8 k + 3), 6 per free force node (2 per stance, plus t = 0 and t = T: 12 k + 24), that
+// is 20 k + 27 per foot, 20 S + 108 for four; and 2 switch times per step. The paper's flat
+// figure, 848, is this with timing (T = 3.5 s, S = 14). Its pallet figure, 952, is not what the
+// formula gives for 5.5 s and 16 steps (1100, or 1132 with timing, TOWR's own count on a block);
+// 952 is the formula at T = 4.0 s with timing (480 + 320 + 120 + 32): the paper's pallet problem
+// must have used a 4.0 s horizon for that count.
+TEST(FormulationTest, VariableCountsFollowThePaperFormula) {
+  const terrain::HeightMap flat;
+  ProblemSpec spec = flat_spec();
+  spec.variant = Variant::kFull;
+  EXPECT_EQ(Formulation(spec, robot(), flat).num_variables(), 848);
+  EXPECT_EQ(paper_count(3.5, 14, true), 848);
+  spec.variant = Variant::kFixPhases;
+  EXPECT_EQ(Formulation(spec, robot(), flat).num_variables(), 820);
+  const terrain::HeightMap pallet(terrain::TerrainKind::kSinglePallet);
+  ProblemSpec ps = pallet_spec(terrain::TerrainKind::kSinglePallet);
+  ps.variant = Variant::kFull;
+  EXPECT_EQ(Formulation(ps, robot(), pallet).num_variables(), paper_count(5.5, 16, true));
+  ps.variant = Variant::kFixPhases;
+  EXPECT_EQ(Formulation(ps, robot(), pallet).num_variables(), paper_count(5.5, 16, false));
+  EXPECT_EQ(paper_count(4.0, 16, true), 952);
+  // Fixed footholds: only the apex heights of the feet remain (1 per step).
+  ps.variant = Variant::kFixFeet;
+  const Formulation ff(ps, robot(), pallet);
+  EXPECT_EQ(ff.variable_counts()[1], 16);
+  EXPECT_EQ(ff.variable_counts()[3], 0);
+}
+
+void expect_derivatives_match(Formulation& nlp, std::mt19937& rng) {
+  const int n = nlp.num_variables(), m = nlp.num_constraints();
+  Eigen::VectorXd x(n);
+  nlp.heuristic(x);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  // A random point inside the bounds near the heuristic (times stay inside their windows).
+  for (int i = 0; i < n; ++i) {
+    const double lo = nlp.x_lower()[i], hi = nlp.x_upper()[i];
+    double v = x[i] + 0.05 * u(rng) * (std::abs(x[i]) + 1.0);
+    if (lo > -1e19 && hi < 1e19) v = lo + (hi - lo) * (0.5 + 0.4 * u(rng));
+    x[i] = std::clamp(v, lo, hi);
+  }
+  const int nnz = nlp.jacobian_nonzeros();
+  std::vector<int> rows(nnz), cols(nnz);
+  nlp.jacobian_structure(rows.data(), cols.data());
+  std::vector<double> vals(nnz);
+  nlp.jacobian_values(x.data(), vals.data());
+  Eigen::MatrixXd j = Eigen::MatrixXd::Zero(m, n), fd(m, n);
+  for (int k = 0; k < nnz; ++k) j(rows[k], cols[k]) += vals[k];
+  Eigen::VectorXd gp(m), gm(m);
+  const double h = 1e-6;
+  for (int i = 0; i < n; ++i) {
+    Eigen::VectorXd xp = x, xm = x;
+    xp[i] += h;
+    xm[i] -= h;
+    nlp.constraints(xp.data(), gp.data());
+    nlp.constraints(xm.data(), gm.data());
+    fd.col(i) = (gp - gm) / (2 * h);
+  }
+  for (const Block& b : nlp.constraint_blocks()) {
+    if (b.count == 0) continue;
+    const Eigen::MatrixXd d = j.middleRows(b.first, b.count) - fd.middleRows(b.first, b.count);
+    const double scale = 1.0 + fd.middleRows(b.first, b.count).cwiseAbs().maxCoeff();
+    EXPECT_LT(d.cwiseAbs().maxCoeff(), 1e-5 * scale) << b.name;
+  }
+  // Every nonzero of the finite-difference Jacobian is inside the pattern.
+  Eigen::MatrixXi in_pattern = Eigen::MatrixXi::Zero(m, n);
+  for (int k = 0; k < nnz; ++k) in_pattern(rows[k], cols[k]) = 1;
+  int outside = 0;
+  for (int r = 0; r < m; ++r)
+    for (int c = 0; c < n; ++c) outside += (std::abs(fd(r, c)) > 1e-7 && !in_pattern(r, c));
+  EXPECT_EQ(outside, 0);
+  for (int t = 0; t < nlp.num_cost_terms(); ++t) {
+    Eigen::VectorXd grad = Eigen::VectorXd::Zero(n);
+    nlp.cost_term(t, x.data(), grad.data());
+    double worst = 0.0, scale = 1.0;
+    for (int i = 0; i < n; ++i) {
+      Eigen::VectorXd xp = x, xm = x;
+      xp[i] += h;
+      xm[i] -= h;
+      const double g = (nlp.cost_term(t, xp.data(), nullptr) - nlp.cost_term(t, xm.data(), nullptr)) / (2 * h);
+      worst = std::max(worst, std::abs(g - grad[i]));
+      scale = std::max(scale, std::abs(g));
+    }
+    EXPECT_LT(worst, 1e-5 * scale) << nlp.cost_term_name(t);
+  }
+  Eigen::VectorXd total(n);
+  nlp.cost_gradient(x.data(), total.data());
+  EXPECT_TRUE(total.allFinite());
+}
+
+class FormulationDerivativeTest : public ::testing::TestWithParam<std::tuple<int, int>> {};
+
+TEST_P(FormulationDerivativeTest, JacobianAndGradientsMatchFiniteDifferences) {
+  const auto [env_index, variant_index] = GetParam();
+  const auto env = static_cast<terrain::TerrainKind>(env_index);
+  ProblemSpec spec = env == terrain::TerrainKind::kFlat ? flat_spec() : pallet_spec(env);
+  spec.horizon = env == terrain::TerrainKind::kFlat ? 2.0 : 3.0;  // smaller: dense FD is O(n^2 m)
+  spec.steps = 8;
+  spec.variant = static_cast<Variant>(variant_index);
+  spec.costs = default_costs();
+  const terrain::HeightMap map(env, {0.6, 0.1, 0.2}, 0.03);
+  Formulation nlp(spec, robot(), map);
+  Task task;
+  task.start = Eigen::Vector3d(-0.3, 0.1, 0.2);
+  task.goal = Eigen::Vector3d(0.7, 0.05, 0.1);
+  nlp.set_task(task);
+  std::mt19937 rng(11 + env_index * 3 + variant_index);
+  for (int k = 0; k < 2; ++k) expect_derivatives_match(nlp, rng);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEnvsAndVariants, FormulationDerivativeTest,
+                         ::testing::Combine(::testing::Values(0, 1, 2), ::testing::Values(0, 1, 2)));
+
+}  // namespace
+}  // namespace stride::nlp

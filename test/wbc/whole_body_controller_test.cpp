@@ -1,0 +1,161 @@
+// The whole-body controller's hierarchy checked on the model alone: the equations of motion hold
+// with the torques it returns, stance feet do not accelerate, the forces respect the friction
+// pyramid, the base task is met exactly when the levels above leave room, the force level acts
+// only in what is left, and update() allocates nothing.
+#include <gtest/gtest.h>
+
+#include "stride/config/board.hpp"
+#include "stride/core/alloc_counter.hpp"
+#include "stride/model/algorithms.hpp"
+#include "stride/wbc/whole_body_controller.hpp"
+
+namespace stride::wbc {
+namespace {
+
+class WbcTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    board_ = new config::Board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
+    model_ = new model::Model(model::build_model(board_->urdf));
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    delete board_;
+  }
+  model::ConfigVector standing() const {
+    model::JointVector j;
+    for (int k = 0; k < model::kNj; ++k) j[k] = board_->joints[k].nominal_stance_rad;
+    return model::standing_configuration(*model_, j);
+  }
+  WbcReference hold(const model::ConfigVector& q) const {
+    WbcReference ref;
+    ref.base_position = q.head<3>();
+    return ref;
+  }
+  // |M qdd + h - S' tau - J' f|: the equations of motion with the controller's own outputs.
+  double dynamics_residual(const model::ConfigVector& q, const model::TangentVector& v,
+                           const WbcOutput& out, const WbcReference& ref) const {
+    model::Data d(*model_);
+    model::TangentVector lhs = model::crba(*model_, d, q) * out.qdd;
+    lhs += model::nonlinear_effects(*model_, d, q, v);
+    model::foot_jacobians(*model_, d, q);
+    model::TangentVector rhs = model::TangentVector::Zero();
+    rhs.tail<model::kNj>() = out.tau;
+    for (int leg = 0; leg < model::kNumFeet; ++leg) {
+      if (ref.stance[leg]) rhs += d.foot_jacobian[leg].transpose() * out.force[leg];
+    }
+    return (lhs - rhs).cwiseAbs().maxCoeff();
+  }
+  static config::Board* board_;
+  static model::Model* model_;
+};
+config::Board* WbcTest::board_ = nullptr;
+model::Model* WbcTest::model_ = nullptr;
+
+TEST_F(WbcTest, StandingHoldSatisfiesDynamicsAndSharesTheWeight) {
+  WholeBodyController wbc(*model_, WbcParams{});
+  const model::ConfigVector q = standing();
+  const model::TangentVector v = model::TangentVector::Zero();
+  const WbcReference ref = hold(q);
+  const WbcOutput& out = wbc.update(q, v, ref);
+  ASSERT_TRUE(out.ok()) << to_string(out.level[0]) << to_string(out.level[1]) << to_string(out.level[2]);
+  EXPECT_EQ(out.stance_feet, 4);
+  EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
+  EXPECT_LT(out.qdd.cwiseAbs().maxCoeff(), 1e-6) << "holding still needs no acceleration";
+  double fz = 0.0;
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    fz += out.force[leg].z();
+    // The force level, with no reference, asks for the smallest forces: an even share each.
+    EXPECT_NEAR(out.force[leg].z(), model_->total_mass * 9.81 / 4.0, 2.0) << leg;
+  }
+  EXPECT_NEAR(fz, model_->total_mass * 9.81, 1e-6);
+}
+
+TEST_F(WbcTest, TrotStanceMeetsTheBaseAndSwingTasksWithinFrictionAndTorqueLimits) {
+  WbcParams params;
+  WholeBodyController wbc(*model_, params);
+  const model::ConfigVector q = standing();
+  model::TangentVector v = model::TangentVector::Zero();
+  v[1] = 0.05;  // some motion, so the velocity terms matter
+  v[5] = 0.05;
+  WbcReference ref = hold(q);
+  ref.stance = {true, false, false, true};  // a trot pair in swing
+  model::Data d(*model_);
+  model::foot_jacobians(*model_, d, q);
+  for (int leg : {1, 2}) {
+    ref.foot_position[leg] = d.foot_position[leg] + Eigen::Vector3d(0.0, 0.0, 0.02);
+  }
+  ref.base_acceleration = Eigen::Vector3d(0.0, 0.2, 0.0);
+  const WbcOutput& out = wbc.update(q, v, ref);
+  ASSERT_TRUE(out.ok());
+  EXPECT_EQ(out.stance_feet, 2);
+  EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
+  model::foot_kinematics(*model_, d, q, v);
+  for (int leg : {0, 3}) {
+    // Stance feet do not accelerate: J qdd + Jdot v = 0.
+    const Eigen::Vector3d acc = d.foot_jacobian[leg] * out.qdd + d.foot_jdot_v[leg];
+    EXPECT_LT(acc.norm(), 1e-6) << leg;
+    const Eigen::Vector3d f = out.force[leg];
+    EXPECT_GE(f.z(), params.min_normal_force - 1e-6);
+    EXPECT_LE(std::abs(f.x()), params.friction * f.z() + 1e-6);
+    EXPECT_LE(std::abs(f.y()), params.friction * f.z() + 1e-6);
+  }
+  for (int leg : {1, 2}) EXPECT_LT(out.force[leg].norm(), 1e-12) << "no force in swing";
+  for (int j = 0; j < model::kNj; ++j) {
+    EXPECT_LE(std::abs(out.tau[j]), params.torque_limit[j] + 1e-6) << j;
+  }
+  // Level 2 has room here (no inequality active): the swing feet accelerate as their PD asks, up
+  // to the bias of the level's small regularization on a square, not well-conditioned task.
+  const Eigen::Vector3d a_swing = d.foot_jacobian[1] * out.qdd + d.foot_jdot_v[1];
+  const Eigen::Vector3d wanted = params.kp_swing * Eigen::Vector3d(0.0, 0.0, 0.02) -
+                                 params.kd_swing * d.foot_velocity[1];
+  EXPECT_EQ(out.iterations[1], 0) << "the case is meant to leave every inequality inactive";
+  EXPECT_LT((a_swing - wanted).norm(), 1e-2 * (1.0 + wanted.norm()))
+      << a_swing.transpose() << " | wanted " << wanted.transpose() << " | tau " << out.tau.transpose()
+      << " | iterations " << out.iterations[0] << " " << out.iterations[1];
+}
+
+TEST_F(WbcTest, ForceLevelFollowsAReachableReferenceWithoutDisturbingTheBase) {
+  WholeBodyController wbc(*model_, WbcParams{});
+  const model::ConfigVector q = standing();
+  const model::TangentVector v = model::TangentVector::Zero();
+  WbcReference ref = hold(q);
+  const double share = model_->total_mass * 9.81 / 4.0;
+  // Internal forces: each foot pushes 20 N outward (the ground pulls it inward), which changes
+  // neither the net force nor, with the feet level, the net moment: reachable in level 3.
+  ref.has_forces = true;
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    const double side = leg % 2 == 0 ? -1.0 : 1.0;  // left feet (LF, LH) are at +y
+    ref.force[leg] = Eigen::Vector3d(0.0, 20.0 * side, share);
+  }
+  const WbcOutput& out = wbc.update(q, v, ref);
+  ASSERT_TRUE(out.ok());
+  EXPECT_LT(out.qdd.head<6>().cwiseAbs().maxCoeff(), 1e-6) << "level 3 must not move the base";
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    EXPECT_LT((out.force[leg] - ref.force[leg]).norm(), 0.5) << leg << ": " << out.force[leg].transpose();
+  }
+  // An unreachable reference (more weight on the front feet than the centre of mass allows) is
+  // approached only as far as level 2 (the base held still) permits: the front share stays even.
+  ref.force = {Eigen::Vector3d(0, 0, 1.2 * share), Eigen::Vector3d(0, 0, 1.2 * share),
+               Eigen::Vector3d(0, 0, 0.8 * share), Eigen::Vector3d(0, 0, 0.8 * share)};
+  const WbcOutput& out2 = wbc.update(q, v, ref);
+  EXPECT_LT(out2.qdd.head<6>().cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_NEAR(out2.force[0].z() + out2.force[1].z(), 2.0 * share, 0.5);
+}
+
+TEST_F(WbcTest, UpdateDoesNotAllocate) {
+  ASSERT_TRUE(core::allocation_hooks_linked());
+  WholeBodyController wbc(*model_, WbcParams{});
+  const model::ConfigVector q = standing();
+  WbcReference ref = hold(q);
+  core::AllocationScope scope;  // from the very first update: nothing is allocated lazily
+  for (int k = 0; k < 50; ++k) {
+    ref.stance = {k % 2 == 0, true, true, k % 2 == 0};
+    wbc.update(q, model::TangentVector::Zero(), ref);
+  }
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_EQ(scope.deallocation_count(), 0u);
+}
+
+}  // namespace
+}  // namespace stride::wbc
