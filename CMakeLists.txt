@@ -27,7 +27,6 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_package(GTest REQUIRED)
-find_package(benchmark REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # The flashed binary must run on any x86-64 locomotion computer, so no -march=native here.

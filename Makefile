@@ -4,9 +4,9 @@ BUILD ?= build
 JOBS ?= 2
 # Debian packages the build needs; `make deps` installs those that are missing.
 DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev \
-                libgtest-dev libgmock-dev libbenchmark-dev libode-dev gnuplot-nox coinor-libipopt-dev
+                libgtest-dev libgmock-dev libode-dev gnuplot-nox coinor-libipopt-dev
 
-.PHONY: all deps configure build test run bench check clean format
+.PHONY: all deps configure build test run bench check fuzz clean format
 
 all: build
 
@@ -39,6 +39,17 @@ bench: build
 
 check: build
 	$(BUILD)/stride check --board boards/anymal_c --calib calib/anymal_c_sim
+
+# libFuzzer on the CAN receive path (reply decoder, bus schedule, candump parser), with ASan and
+# UBSan; needs clang (Debian's clang package). Not part of `make test`: it runs FUZZ_SECONDS.
+FUZZ_SECONDS ?= 30
+fuzz:
+	@command -v clang++ >/dev/null || { echo "make fuzz: clang++ not found (apt-get install clang)"; exit 1; }
+	mkdir -p $(BUILD)/fuzz_corpus
+	clang++ -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined -Iinclude \
+	  test/can/fuzz_reply_decoder.cpp src/can/protocol.cpp src/can/bus_schedule.cpp \
+	  src/can/candump_log.cpp -o $(BUILD)/fuzz_reply_decoder
+	$(BUILD)/fuzz_reply_decoder -max_total_time=$(FUZZ_SECONDS) -max_len=512 $(BUILD)/fuzz_corpus
 
 format:
 	clang-format -i $$(git ls-files '*.cpp' '*.hpp')

@@ -308,3 +308,46 @@ TEST(MitProtocolTest, ValidatesRanges) {
 
 }  // namespace
 }  // namespace stride::can
+
+namespace stride::can {
+namespace {
+
+// The reply side at the edges of its three ranges: min and max decode exactly, values beyond
+// saturate at them, and one step inside stays one step inside.
+TEST(MitReplyTest, RoundTripsAtRangeEdges) {
+  const ProtocolRanges r = ak_ranges();
+  struct Edge {
+    double min, max;
+    int bits;
+    double MotorReply::*field;
+  };
+  const Edge edges[] = {{r.p_min, r.p_max, 16, &MotorReply::position},
+                        {r.v_min, r.v_max, 12, &MotorReply::velocity},
+                        {r.t_min, r.t_max, 12, &MotorReply::torque}};
+  for (const Edge& e : edges) {
+    const double step = (e.max - e.min) / ((1 << e.bits) - 1);
+    const std::pair<double, double> cases[] = {{e.min, e.min},
+                                               {e.max, e.max},
+                                               {e.min - 10.0, e.min},
+                                               {e.max + 10.0, e.max},
+                                               {-kInf, e.min},
+                                               {kInf, e.max},
+                                               {e.min + step, e.min + step},
+                                               {e.max - step, e.max - step}};
+    for (const auto& [in, expected] : cases) {
+      MotorReply reply;
+      reply.drive_id = 7;
+      reply.*e.field = in;
+      can_frame frame;
+      encode_reply(r, 0, reply, &frame);
+      const ReplyResult back = decode_reply(r, frame);
+      ASSERT_TRUE(back.ok());
+      EXPECT_EQ(back.reply.drive_id, 7);
+      EXPECT_NEAR(back.reply.*e.field, expected, 1e-9 * (1.0 + std::abs(expected)))
+          << "bits " << e.bits << " in " << in;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace stride::can

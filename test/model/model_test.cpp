@@ -114,6 +114,34 @@ TEST_F(ModelTest, MassMatrixIsSymmetricPositiveDefinite) {
   }
 }
 
+// An independent check of M: the kinetic energy 1/2 v'Mv against the sum over bodies of
+// 1/2 m |v_com|^2 + 1/2 w' I w, with each body's velocity taken by finite differences of its
+// placement along q(t) = q (+) v t (so neither the CRBA nor any velocity recursion is involved).
+TEST_F(ModelTest, MassMatrixGivesTheKineticEnergyOfTheBodies) {
+  Data data(*model_), plus(*model_), minus(*model_);
+  const double eps = 1e-6;
+  for (int trial = 0; trial < 20; ++trial) {
+    const ConfigVector q = random_configuration();
+    const TangentVector v = random_tangent(2.0);
+    const double t_crba = 0.5 * v.dot(crba(*model_, data, q) * v);
+    forward_kinematics(*model_, plus, integrate(q, v, eps));
+    forward_kinematics(*model_, minus, integrate(q, v, -eps));
+    forward_kinematics(*model_, data, q);
+    double t_bodies = 0.0;
+    for (int i = 0; i < kNumBodies; ++i) {
+      const BodyInertia& in = model_->inertia[i];
+      const Eigen::Vector3d c = in.com();
+      const Eigen::Vector3d vc = ((plus.o_r[i] * c + plus.o_p[i]) - (minus.o_r[i] * c + minus.o_p[i])) / (2.0 * eps);
+      const Eigen::Matrix3d rdot = (plus.o_r[i] - minus.o_r[i]) / (2.0 * eps);
+      const Eigen::Matrix3d w_hat = rdot * data.o_r[i].transpose();
+      const Eigen::Vector3d w(w_hat(2, 1), w_hat(0, 2), w_hat(1, 0));
+      const Eigen::Matrix3d i_world = data.o_r[i] * in.about_com() * data.o_r[i].transpose();
+      t_bodies += 0.5 * in.mass * vc.squaredNorm() + 0.5 * w.dot(i_world * w);
+    }
+    EXPECT_NEAR(t_crba, t_bodies, 1e-6 * (1.0 + t_bodies)) << "trial " << trial;
+  }
+}
+
 TEST_F(ModelTest, RneaEqualsMassMatrixTimesAccelerationPlusNonlinearEffects) {
   Data data(*model_);
   for (int trial = 0; trial < 50; ++trial) {
