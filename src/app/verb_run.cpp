@@ -241,10 +241,13 @@ int run(const Args& args) {
       params.pallet = sim::PalletPose{pose[0], pose[1], pose[2]};
     }
     params.friction = friction;
+    params.contact_stiffness = args.get_double("contact-stiffness", 1e3, 1e8);
+    params.contact_damping = args.get_double("contact-damping", 0.0, 1e6);
     sim::DriveFaults faults;
     if (plan.silent_joint >= 0) faults.death_time_s[plan.silent_joint] = plan.silent_at_s;
     faults.garbage_frames = plan.garbage_frames;
     faults.reply_drop_rate = drop_rate;
+    faults.reply_delay_ticks = static_cast<int>(args.get_int("reply-delay", 0, 8));
     auto s = std::make_unique<sim::SimHardware>(board, calib, params, faults, seed);
     sim_hw = s.get();
     if (plan.push_n != 0.0) {
@@ -253,7 +256,8 @@ int run(const Args& args) {
     base_source = std::make_unique<sim::SimTruthBaseState>(*sim_hw);
     hw = std::move(s);
   } else {
-    if (plan.silent_joint >= 0 || plan.garbage_frames || plan.push_n != 0.0 || drop_rate > 0.0) {
+    if (plan.silent_joint >= 0 || plan.garbage_frames || plan.push_n != 0.0 || drop_rate > 0.0 ||
+        args.get("reply-delay") != "0") {
       throw UsageError("--fault, --drop-rate: fault injection exists on the sim target only");
     }
     if (use_wbc) {
@@ -693,6 +697,9 @@ int verb_run(int argc, char** argv) {
       .option("terrain", "NAME", "sim: flat, single_pallet, double_pallet", "flat")
       .option("pallet", "X,Y,YAW", "sim: pose of the (first) pallet")
       .option("friction", "MU", "sim: friction coefficient between feet and terrain", "0.8")
+      .option("contact-stiffness", "N/M", "sim: contact spring per contact point", "100000")
+      .option("contact-damping", "NS/M", "sim: contact damper per contact point", "2000")
+      .option("reply-delay", "TICKS", "sim: drive replies leave this many periods late", "0")
       .flag("realtime", "sim: also ask for the board's real-time scheduling (always on the robot)")
       .option("log-root", "DIR", "where the run's log directory is made", "logs")
       .flag("json", "print the report as JSON on stdout");

@@ -16,6 +16,14 @@ struct ImuSample {
   double specific_force[3] = {0.0, 0.0, 0.0};    // m/s^2 (accelerometer: a - g)
 };
 
+// One camera image as the perception thread takes it (the AprilTag detector reads 8-bit grey).
+// The buffer belongs to the target and stays valid until the next read_camera().
+struct CameraFrame {
+  std::int64_t stamp_ns = 0;
+  int width = 0, height = 0, stride = 0;
+  const std::uint8_t* grey = nullptr;
+};
+
 class Hardware {
  public:
   virtual ~Hardware() = default;
@@ -38,6 +46,14 @@ class Hardware {
   // simulation: the world advances by one period (lockstep), the drives act on the commands sent
   // and answer on the buses. Returns the number of missed periods (0 in simulation).
   virtual std::int64_t wait_next_tick() = 0;
+
+  // The latest camera image, for the perception thread; false when there is none. No target has
+  // a camera yet (the simulator's renderer and the robot's driver come with the vision work):
+  // this is the seam they fill.
+  virtual bool read_camera(CameraFrame* out) {
+    (void)out;
+    return false;
+  }
 
   // For reports only: a short name of the target ("sim", "robot").
   virtual const char* target_name() const = 0;
