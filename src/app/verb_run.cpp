@@ -34,6 +34,11 @@
 #include "stride/sim/sim_hardware.hpp"
 #include "stride/sim/sim_truth_base_state.hpp"
 #include "stride/app/wbc_behaviour.hpp"
+#include "stride/app/plan_table.hpp"
+#include "stride/nlp/formulation.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
+#include "stride/terrain/height_map.hpp"
 #include "stride/core/rt_thread.hpp"
 
 namespace stride::app {
@@ -188,8 +193,11 @@ int run(const Args& args) {
     motion = Motion::kSway;
   } else if (scenario == "trot_in_place") {
     motion = Motion::kTrotInPlace;
+  } else if (scenario == "flat") {
+    motion = Motion::kPlan;
   } else if (scenario != "stand") {
-    throw UsageError("--scenario '" + scenario + "': expected one of: stand, sway, trot_in_place");
+    throw UsageError("--scenario '" + scenario +
+                     "': expected one of: stand, sway, trot_in_place, flat");
   }
   const std::string target = args.get("target");
   if (target != "sim" && target != "robot") {
@@ -289,6 +297,36 @@ int run(const Args& args) {
   }
   wbc_params.friction = std::min(wbc_params.friction, 0.8 * friction);
   WbcBehaviour behaviour(model, wbc_params, motion);
+
+  // The flat scenario plans before the loop starts (the planner thread's job once it exists):
+  // TOWR formulation from the heuristic, then sampled at the control rate into a table.
+  std::unique_ptr<PlanTable> plan_table;
+  nlp::SolveResult plan_result;
+  if (motion == Motion::kPlan) {
+    const Eigen::Vector3d task_xyyaw = parse_triple("task", args.get("task"));
+    const terrain::PalletPose no_pallet{0.0, 0.0, 0.0};
+    const terrain::HeightMap map(terrain::TerrainKind::kFlat, no_pallet);
+    nlp::Formulation problem(nlp::flat_spec(), nlp::robot_params_from_board(board), map);
+    nlp::Task task;
+    try {
+      task = nlp::scenario_task(terrain::TerrainKind::kFlat, task_xyyaw, no_pallet);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--task: ") + e.what());
+    }
+    problem.set_task(task);
+    Eigen::VectorXd x0(problem.num_variables());
+    problem.heuristic(x0);
+    nlp::Solver solver(problem);
+    plan_result = solver.solve(x0);
+    if (!json) {
+      std::fprintf(stderr, "stride run: plan %s after %d iterations in %.0f ms (violation %.1e)\n",
+                   nlp::status_name(plan_result.status), plan_result.iterations,
+                   plan_result.solve_ms, plan_result.max_violation);
+    }
+    plan_table = std::make_unique<PlanTable>(problem, plan_result.x, 1.0 / board.control_rate_hz,
+                                             Eigen::Vector3d::Zero(), 0.0, model.foot_radius[0]);
+    behaviour.set_plan(plan_table.get());
+  }
 
   const double rate = board.control_rate_hz;
   const double dt = 1.0 / rate;
@@ -474,6 +512,30 @@ int run(const Args& args) {
     }
     std::fclose(csv);
   }
+  if (plan_table) {
+    // The reference the controller tracked, in the world, at 100 Hz.
+    const std::string path = log_dir + "/plan.csv";
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    if (!f) throw std::runtime_error("cannot write " + path + ": " + std::strerror(errno));
+    std::fprintf(f, "t,base_x,base_y,base_z");
+    for (auto leg : core::kLegNames) {
+      const std::string l(leg);
+      std::fprintf(f, ",%s_x,%s_y,%s_z,%s_fz,%s_contact", l.c_str(), l.c_str(), l.c_str(),
+                   l.c_str(), l.c_str());
+    }
+    std::fprintf(f, "\n");
+    for (double tp = 0.0; tp <= plan_table->duration() + 1e-9; tp += 0.01) {
+      const PlanSample& p = plan_table->at(tp);
+      std::fprintf(f, "%.2f,%.5f,%.5f,%.5f", tp, p.base_position.x(), p.base_position.y(),
+                   p.base_position.z());
+      for (int leg = 0; leg < model::kNumFeet; ++leg) {
+        std::fprintf(f, ",%.5f,%.5f,%.5f,%.2f,%d", p.foot[leg].x(), p.foot[leg].y(),
+                     p.foot[leg].z(), p.force[leg].z(), p.contact[leg] ? 1 : 0);
+      }
+      std::fprintf(f, "\n");
+    }
+    std::fclose(f);
+  }
   const bool plotted = write_plot(log_dir);
 
   // The outcome: on the simulator judged from its truth; on the robot from the controller's state.
@@ -496,6 +558,10 @@ int run(const Args& args) {
     const Eigen::Matrix3d r = w.base_rotation();
     tilt_deg = std::acos(std::clamp(r(2, 2), -1.0, 1.0)) * 180.0 / M_PI;
     fell = tilt_deg > 45.0;
+  }
+  double goal_error = std::nan("");
+  if (sim_hw && plan_table) {
+    goal_error = (sim_hw->truth().base_position() - plan_table->goal()).head<2>().norm();
   }
   const double pos_rms = tracked ? std::sqrt(pos_sq / tracked) : std::nan("");
   const double rot_rms = tracked ? std::sqrt(rot_sq / tracked) : std::nan("");
@@ -535,6 +601,10 @@ int run(const Args& args) {
     if (!expect_damp && motion == Motion::kTrotInPlace) {
       require(trot_height_dev <= 0.03, "trot base height left the 3 cm band");
     }
+    if (!expect_damp && motion == Motion::kPlan) {
+      require(plan_result.status == nlp::SolveStatus::kConverged, "the plan did not converge");
+      require(goal_error <= 0.10, "the base ended more than 10 cm from the goal");
+    }
     if (!expect_damp && motion == Motion::kStand && use_wbc) {
       require(foot_slip <= 0.02, "a foot moved: the stance was not held without a step");
     }
@@ -560,6 +630,7 @@ int run(const Args& args) {
       .field("base_pos_rms_m", pos_rms)
       .field("base_rot_rms_deg", rot_rms)
       .field("foot_slip_max_m", foot_slip)
+      .field("goal_error_m", goal_error)
       .field("trot_height_deviation_m", trot_height_dev)
       .field("joint_limit_excess_rad", soft_excess)
       .field("joint_limit_worst", worst_joint >= 0 ? std::string(core::kJointNames[worst_joint])
@@ -616,6 +687,15 @@ int run(const Args& args) {
     }
   }
   w.end_array();
+  if (plan_table) {
+    w.key("plan").begin_object()
+        .field("status", nlp::status_name(plan_result.status))
+        .field("iterations", plan_result.iterations)
+        .field("solve_ms", plan_result.solve_ms)
+        .field("max_violation", plan_result.max_violation)
+        .field("horizon_s", plan_table->duration())
+        .end_object();
+  }
   w.field("wbc_qp_failures", static_cast<long>(behaviour.qp_failures()))
       .field("early_touchdowns", static_cast<long>(behaviour.early_touchdowns()))
       .field("late_touchdowns", static_cast<long>(behaviour.late_touchdowns()));
@@ -682,7 +762,8 @@ int verb_run(int argc, char** argv) {
   Args args("stride run",
             "The main job: the control loop on a target, with a run report (JSON, CAN log in\n"
             "candump format, CSV, plot) in a new log directory. Exit 0 when the scenario succeeds.");
-  args.option("scenario", "NAME", "what to do: stand, sway, trot_in_place", "stand")
+  args.option("scenario", "NAME", "what to do: stand, sway, trot_in_place, flat", "stand")
+      .option("task", "X,Y,YAW", "flat: where the base starts relative to the goal", "-1.5,0,0")
       .option("controller", "wbc|pd", "after the stand-up: the whole-body controller or joint PD", "wbc")
       .option("target", "sim|robot", "the hardware to run on", "sim")
       .option("duration", "SECONDS", "how long to run", "12")

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "stride/app/plan_table.hpp"
 #include "stride/model/algorithms.hpp"
 
 namespace stride::app {
@@ -82,13 +83,36 @@ void WbcBehaviour::reference_at(double t) {
     ref_.foot_velocity[leg].setZero();
     ref_.foot_acceleration[leg].setZero();
   }
+  ref_.has_forces = false;
+  if (motion_ == Motion::kPlan && plan_) {
+    const PlanSample& p = plan_->at(tau);
+    ref_.base_position = p.base_position;
+    ref_.base_velocity = p.base_velocity;
+    ref_.base_acceleration = p.base_acceleration;
+    ref_.base_rotation = p.base_rotation;
+    ref_.base_angular_velocity = p.angular_velocity;
+    ref_.base_angular_acceleration = p.angular_acceleration;
+    ref_.force = p.force;
+    ref_.has_forces = tau < plan_->duration();
+    for (int leg = 0; leg < model::kNumFeet; ++leg) {
+      ref_.foot_position[leg] = p.foot[leg];
+      ref_.foot_velocity[leg] = p.foot_velocity[leg];
+      ref_.foot_acceleration[leg] = p.foot_acceleration[leg];
+    }
+  }
 }
 
 void WbcBehaviour::contacts(double t, const JointState& joints) {
   const double tau = t - t0_;
   std::array<bool, model::kNumFeet> planned_stance{true, true, true, true};
   std::array<double, model::kNumFeet> swing_s{};
-  if (motion_ == Motion::kTrotInPlace && tau >= p_.trot_start_s) {
+  if (motion_ == Motion::kPlan && plan_) {
+    const PlanSample& p = plan_->at(tau);
+    for (int leg = 0; leg < model::kNumFeet; ++leg) {
+      planned_stance[leg] = p.contact[leg];
+      swing_s[leg] = p.swing_progress[leg];
+    }
+  } else if (motion_ == Motion::kTrotInPlace && tau >= p_.trot_start_s) {
     // Diagonal pairs (LF, RH) then (RF, LH), each swing followed by a short four-foot stance.
     const double half = p_.trot_swing_s + p_.trot_stance_s;
     const double c = std::fmod(tau - p_.trot_start_s, 2.0 * half);
@@ -126,7 +150,7 @@ void WbcBehaviour::contacts(double t, const JointState& joints) {
       ph = ContactPhase::kStance;
     }
     ref_.stance[leg] = ph == ContactPhase::kStance;
-    if (ph == ContactPhase::kSwing) {
+    if (ph == ContactPhase::kSwing && motion_ == Motion::kTrotInPlace) {
       // z = h 64 s^3 (1 - s)^3: zero velocity and acceleration at lift-off and touchdown.
       const double s = std::clamp(swing_s[leg], 0.0, 1.0), T = p_.trot_swing_s;
       const double h = p_.trot_height_m;
@@ -139,7 +163,7 @@ void WbcBehaviour::contacts(double t, const JointState& joints) {
       ref_.foot_acceleration[leg].z() = 192.0 * h * df / (T * T);
     } else if (ph == ContactPhase::kLate) {
       const double x = std::min(1.0, (t - late_since_[leg]) / 0.1);
-      ref_.foot_position[leg].z() = feet0_[leg].z() - p_.late_extension_m * x;
+      ref_.foot_position[leg].z() -= p_.late_extension_m * x;
       ref_.foot_velocity[leg].z() = x < 1.0 ? -p_.late_extension_m / 0.1 : 0.0;
     }
   }

@@ -15,7 +15,10 @@
 
 namespace stride::app {
 
-enum class Motion : std::uint8_t { kStand, kSway, kTrotInPlace };
+// kPlan: an optimized trajectory (a PlanTable given with set_plan), then hold its last pose.
+enum class Motion : std::uint8_t { kStand, kSway, kTrotInPlace, kPlan };
+
+class PlanTable;
 
 struct WbcBehaviourParams {
   double joint_kp = 15.0, joint_kd = 1.0;  // the low PD around the integrated accelerations
@@ -32,6 +35,9 @@ class WbcBehaviour {
  public:
   WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_params, Motion motion,
                const WbcBehaviourParams& params = {});
+
+  // The plan that Motion::kPlan tracks; it must outlive the behaviour. Start-up only.
+  void set_plan(const PlanTable* plan) { plan_ = plan; }
 
   // Takes the reference origin (position, yaw, feet) from the current state.
   void start(double t, const estimator::BaseState& base, const JointState& joints);
@@ -56,6 +62,7 @@ class WbcBehaviour {
   model::ConfigVector q_of(const estimator::BaseState& base, const JointState& joints) const;
 
   const model::Model& model_;
+  const PlanTable* plan_ = nullptr;
   wbc::WholeBodyController controller_;
   Motion motion_;
   WbcBehaviourParams p_;
