@@ -28,7 +28,11 @@ Eigen::Matrix3d yaw_rotation(double yaw) {
 
 WbcBehaviour::WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_params,
                            Motion motion, const WbcBehaviourParams& params)
-    : model_(model), controller_(model, wbc_params), motion_(motion), p_(params) {
+    : model_(model),
+      controller_(model, wbc_params),
+      motion_(motion),
+      p_(params),
+      controller_params_slip_(wbc_params.slip_velocity) {
   phase_.fill(ContactPhase::kStance);
 }
 
@@ -189,6 +193,15 @@ void WbcBehaviour::update(double t, double dt, const estimator::BaseState& base,
     commands[j].kp = p_.joint_kp;
     commands[j].kd = p_.joint_kd;
     tau_cmd_[j] = last_.tau[j];
+  }
+  // A slipping stance foot: the WBC has already capped its normal force; here its leg gets more
+  // joint damping, so the foot is held rather than driven while it slides.
+  const model::Data& d = controller_.data();
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    if (!ref_.stance[leg]) continue;
+    if (d.foot_velocity[leg].head<2>().norm() <= controller_params_slip_) continue;
+    ++slip_ticks_;
+    for (int k = 0; k < 3; ++k) commands[3 * leg + k].kd = p_.slip_joint_kd;
   }
   const Eigen::Matrix3d r = model::base_rotation(q);
   pos_err_ = (ref_.base_position - base.position).norm();

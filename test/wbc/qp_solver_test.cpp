@@ -365,6 +365,16 @@ TEST_F(QpSolverTest, OtherSizesMatchIpopt) {
   EXPECT_EQ(mismatches, 0);
 }
 
+// The sizes the whole-body controller instantiates: level 1 (30 variables, 18 equalities, 48
+// inequalities) and the null-space levels (12 variables, no equalities, 48 inequalities).
+TEST_F(QpSolverTest, MatchesIpoptAtTheWholeBodyControllersSizes) {
+  const Comparison level1 = compare_with_ipopt<30, 18, 48>(500, 7, false, *ipopt_);
+  const Comparison level23 = compare_with_ipopt<12, 0, 48>(500, 8, false, *ipopt_);
+  EXPECT_EQ(level1.mismatches, 0);
+  EXPECT_EQ(level23.mismatches, 0);
+  EXPECT_GT(level1.iterations + level23.iterations, 1000) << "constraints must become active";
+}
+
 TEST_F(QpSolverTest, SatisfiesKktOnThousandsMoreRandomQps) {
   QpGenerator gen(17);
   auto solver = std::make_unique<WbcSolver>();

@@ -27,6 +27,7 @@ struct WbcBehaviourParams {
   double touchdown_height_m = 0.01;  // foot sphere bottom above ground counting as contact
   double late_extension_m = 0.04;    // how far below the plan a late foot reaches for the ground
   double torque_residual_nm = 6.0;   // KFE torque beyond the WBC's that signals a touchdown
+  double slip_joint_kd = 3.0;        // joint damping of a leg whose stance foot slips
 };
 
 enum class ContactPhase : std::uint8_t { kStance, kSwing, kLate };
@@ -55,6 +56,7 @@ class WbcBehaviour {
   std::uint64_t early_touchdowns() const { return early_; }
   std::uint64_t late_touchdowns() const { return late_; }
   std::uint64_t qp_failures() const { return qp_failures_; }
+  std::uint64_t slip_ticks() const { return slip_ticks_; }  // stance-foot ticks above slip speed
 
  private:
   void reference_at(double t);
@@ -75,7 +77,8 @@ class WbcBehaviour {
   std::array<double, model::kNumFeet> late_since_{};
   model::JointVector tau_cmd_ = model::JointVector::Zero();
   double pos_err_ = 0.0, rot_err_deg_ = 0.0;
-  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0;
+  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0, slip_ticks_ = 0;
+  double controller_params_slip_ = 0.15;
 };
 
 }  // namespace stride::app
