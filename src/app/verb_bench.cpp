@@ -36,11 +36,14 @@ struct Row {
   core::LatencyHistogram hist;
 };
 
-// Times fn(k) for `samples` calls over a ring of precomputed inputs, after a warm-up.
+// Times fn(k) for `samples` calls over a ring of precomputed inputs, after a warm-up. (time_calls)
 template <class Fn>
 void time_calls(Row& row, int samples, int inputs, Fn&& fn) {
   for (int k = 0; k < 1000; ++k) fn(k % inputs);
   for (int k = 0; k < samples; ++k) {
+    // A real-time thread that never sleeps is throttled by the kernel (sched_rt_runtime_us) for
+    // tens of milliseconds, which no control loop (it sleeps every period) meets: pause briefly.
+    if (k % 200 == 199) core::sleep_until_ns(core::now_ns() + 500'000);
     const std::int64_t t0 = core::now_ns();
     fn(k % inputs);
     row.hist.record(core::now_ns() - t0);
@@ -183,6 +186,7 @@ int bench_wbc(const Args& args) {
     }
     for (int k = -1000; k < samples; ++k) {
       const int i = (k + 1000) % kInputs;
+      if (k % 50 == 49) core::sleep_until_ns(core::now_ns() + 500'000);  // see time_calls
       const std::int64_t t0 = core::now_ns();
       for (int j = 0; j < model::kNj; ++j) {
         const can::ReplyResult r = can::decode_reply(ranges, replies[i * model::kNj + j]);
