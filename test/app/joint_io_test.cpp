@@ -1,0 +1,233 @@
+// JointIo and the stand controller's safety monitor on real CAN loopback buses: the bytes the
+// drives would see, signs and zero offsets applied both ways, faults latched, DAMP's limit guard.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <memory>
+
+#include "stride/app/joint_io.hpp"
+#include "stride/app/protocol_ranges.hpp"
+#include "stride/app/stand_controller.hpp"
+#include "stride/can/loopback_transport.hpp"
+#include "stride/config/board.hpp"
+#include "stride/config/calibration.hpp"
+#include "stride/model/model.hpp"
+
+namespace stride::app {
+namespace {
+
+// A target whose four buses are loopback buses the test plays the drives on.
+class LoopbackHardware final : public Hardware {
+ public:
+  LoopbackHardware() {
+    for (int b = 0; b < 4; ++b) buses_[b] = std::make_unique<can::LoopbackBus>(64, "can" + std::to_string(b));
+  }
+  int num_buses() const override { return 4; }
+  can::Transport& bus(int index) override { return buses_[index]->controller_end(); }
+  can::Transport& drive_side(int index) { return buses_[index]->drive_end(); }
+  bool read_imu(ImuSample*) override { return false; }
+  std::int64_t now_ns() override { return tick_ * 2'500'000; }
+  std::int64_t wait_next_tick() override {
+    ++tick_;
+    return 0;
+  }
+  const char* target_name() const override { return "loopback"; }
+
+ private:
+  std::array<std::unique_ptr<can::LoopbackBus>, 4> buses_;
+  std::int64_t tick_ = 0;
+};
+
+class JointIoTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    board_ = config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c");
+    calib_ = config::load_calibration(std::string(STRIDE_SOURCE_DIR) + "/calib/anymal_c_sim");
+    ranges_ = protocol_ranges(board_.protocol);
+  }
+  // One tick of commands (replies to drives that were not commanded are stale, never data),
+  // drained on the drive side.
+  void command_tick(LoopbackHardware& hw, JointIo& io) {
+    std::array<JointCommand, core::kNumJoints> cmd{};
+    io.receive();
+    io.send(cmd);
+    for (int b = 0; b < 4; ++b) {
+      can_frame frames[8];
+      std::int64_t stamps[8];
+      hw.drive_side(b).receive(frames, stamps, 8);
+    }
+  }
+  // Every drive answers with q_drive = base + joint index / 100 (drive side's own units).
+  void reply_all(LoopbackHardware& hw, double base, int skip_joint = -1) {
+    for (int j = 0; j < core::kNumJoints; ++j) {
+      if (j == skip_joint) continue;
+      can::MotorReply r;
+      r.drive_id = static_cast<std::uint8_t>(board_.joints[j].drive_id);
+      r.position = base + j / 100.0;
+      r.velocity = 0.5;
+      r.torque = 2.0;
+      can_frame f;
+      can::encode_reply(ranges_, board_.protocol.reply_can_id, r, &f);
+      ASSERT_TRUE(hw.drive_side(board_.joints[j].bus).send(f));
+    }
+  }
+  config::Board board_;
+  config::Calibration calib_;
+  can::ProtocolRanges ranges_{};
+};
+
+TEST_F(JointIoTest, AppliesSignAndZeroOffsetToReplies) {
+  LoopbackHardware hw;
+  JointIo io(board_, calib_, hw, nullptr);
+  bool any_offset = false, any_negative = false;
+  command_tick(hw, io);
+  reply_all(hw, 0.3);
+  io.receive();
+  const double step = (ranges_.p_max - ranges_.p_min) / 65535.0;
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    const config::JointConfig& jc = board_.joints[j];
+    const double expected = jc.sign * (0.3 + j / 100.0) + calib_.joint_zero_offsets_rad[j];
+    EXPECT_TRUE(io.state().valid[j]);
+    EXPECT_NEAR(io.state().q[j], expected, step) << jc.name;
+    EXPECT_NEAR(io.state().qd[j], jc.sign * 0.5, 0.05) << jc.name;
+    any_offset |= calib_.joint_zero_offsets_rad[j] != 0.0;
+    any_negative |= jc.sign < 0;
+  }
+  EXPECT_TRUE(any_offset && any_negative) << "the shipped calibration must exercise both";
+}
+
+TEST_F(JointIoTest, CommandsUndoSignAndOffset) {
+  LoopbackHardware hw;
+  JointIo io(board_, calib_, hw, nullptr);
+  std::array<JointCommand, core::kNumJoints> cmd{};
+  for (int j = 0; j < core::kNumJoints; ++j) cmd[j] = JointCommand{0.2 + j / 50.0, 0.1, 30.0, 1.0, 3.0};
+  io.send(cmd);
+  int seen = 0;
+  for (int b = 0; b < 4; ++b) {
+    can_frame frames[8];
+    std::int64_t stamps[8];
+    const int n = hw.drive_side(b).receive(frames, stamps, 8);
+    for (int k = 0; k < n; ++k) {
+      const can::CommandResult c = can::decode_command(ranges_, frames[k]);
+      ASSERT_TRUE(c.ok());
+      int j = -1;
+      for (int i = 0; i < core::kNumJoints; ++i) {
+        if (board_.joints[i].bus == b && board_.joints[i].drive_id == c.drive_id) j = i;
+      }
+      ASSERT_GE(j, 0);
+      const config::JointConfig& jc = board_.joints[j];
+      EXPECT_NEAR(c.command.position, jc.sign * (cmd[j].q - calib_.joint_zero_offsets_rad[j]), 1e-3);
+      EXPECT_NEAR(c.command.torque, jc.sign * 3.0, 0.02);
+      EXPECT_NEAR(c.command.kp, 30.0, 0.2);
+      ++seen;
+    }
+  }
+  EXPECT_EQ(seen, core::kNumJoints);
+}
+
+TEST_F(JointIoTest, SilentDriveIsLatchedAndItsStateInvalidated) {
+  LoopbackHardware hw;
+  JointIo io(board_, calib_, hw, nullptr);
+  const int silent = core::joint_index("RH_KFE");
+  for (int tick = 0; tick < 8; ++tick) {
+    command_tick(hw, io);
+    reply_all(hw, 0.1, silent);  // every drive but one answers
+  }
+  EXPECT_TRUE(io.faulted()[silent]);
+  EXPECT_FALSE(io.state().valid[silent]);
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    if (j != silent) EXPECT_FALSE(io.faulted()[j]) << board_.joints[j].name;
+  }
+}
+
+TEST_F(JointIoTest, FramesOnAForeignIdAreNeverData) {
+  LoopbackHardware hw;
+  JointIo io(board_, calib_, hw, nullptr);
+  command_tick(hw, io);
+  can::MotorReply r;
+  r.drive_id = static_cast<std::uint8_t>(board_.joints[0].drive_id);
+  r.position = 1.0;
+  can_frame f;
+  can::encode_reply(ranges_, board_.protocol.reply_can_id + 0x100, r, &f);
+  ASSERT_TRUE(hw.drive_side(board_.joints[0].bus).send(f));
+  io.receive();
+  EXPECT_FALSE(io.state().valid[0]);
+  EXPECT_EQ(io.counters().foreign_id, 1u);
+}
+
+class StandControllerTest : public JointIoTest {};
+
+TEST_F(StandControllerTest, RepeatsMotorModeUntilEveryDriveAnswered) {
+  const model::Model model = model::build_model(board_.urdf);
+  StandController sc(board_, model);
+  JointState js;
+  std::array<bool, core::kNumJoints> faulted{};
+  std::array<JointCommand, core::kNumJoints> cmd{};
+  bool motor_mode = false;
+  for (int k = 0; k < 5; ++k) {
+    sc.update(k * 0.0025, js, faulted, k, cmd, &motor_mode);
+    EXPECT_TRUE(motor_mode) << "tick " << k << ": no drive has answered yet";
+  }
+  js.valid.fill(true);
+  for (int j = 0; j < core::kNumJoints; ++j) js.q[j] = board_.joints[j].nominal_stance_rad;
+  for (int k = 5; k < 9; ++k) sc.update(k * 0.0025, js, faulted, k, cmd, &motor_mode);
+  EXPECT_FALSE(motor_mode);
+  EXPECT_EQ(sc.state(), ControlState::kStandUp);
+}
+
+TEST_F(StandControllerTest, NonFiniteCommandsTripDampWhichGuardsTheLimits) {
+  const model::Model model = model::build_model(board_.urdf);
+  StandController sc(board_, model);
+  JointState js;
+  js.valid.fill(true);
+  for (int j = 0; j < core::kNumJoints; ++j) js.q[j] = board_.joints[j].nominal_stance_rad;
+  std::array<bool, core::kNumJoints> faulted{};
+  std::array<JointCommand, core::kNumJoints> cmd{};
+  bool mm = false;
+  for (int k = 0; k < 4; ++k) sc.update(k * 0.0025, js, faulted, k, cmd, &mm);
+  ASSERT_EQ(sc.state(), ControlState::kStandUp);
+  cmd[3].tau = std::nan("");
+  sc.check_commands(0.01, 4, js, cmd);
+  ASSERT_EQ(sc.state(), ControlState::kDamp);
+  ASSERT_EQ(sc.faults().size(), 1u);
+  EXPECT_EQ(sc.faults()[0].kind, FaultKind::kNonFinite);
+  for (const JointCommand& c : cmd) EXPECT_TRUE(std::isfinite(c.tau) && c.tau == 0.0);
+  // In DAMP a joint beyond its guard band is pushed back toward its limit; others only damped.
+  const int kfe = core::joint_index("LF_KFE");
+  js.q[kfe] = board_.joints[kfe].position_limit_rad.min - 0.02;
+  // A drive that goes silent while in DAMP is still reported (every joint's first fault is kept).
+  faulted[core::joint_index("RH_HFE")] = true;
+  sc.update(0.02, js, faulted, 8, cmd, &mm);
+  EXPECT_GT(cmd[kfe].kp, 0.0);
+  EXPECT_GT(cmd[kfe].q, js.q[kfe]);
+  EXPECT_EQ(cmd[0].kp, 0.0);
+  EXPECT_GT(cmd[0].kd, 0.0);
+  ASSERT_EQ(sc.faults().size(), 2u);
+  EXPECT_EQ(sc.faults()[1].kind, FaultKind::kDriveTimeout);
+  EXPECT_EQ(sc.faults()[1].joint, core::joint_index("RH_HFE"));
+  sc.update(0.0225, js, faulted, 9, cmd, &mm);
+  EXPECT_EQ(sc.faults().size(), 2u) << "a latched fault is reported once";
+}
+
+TEST_F(StandControllerTest, VelocityBeyondItsLimitTrips) {
+  const model::Model model = model::build_model(board_.urdf);
+  StandController sc(board_, model);
+  JointState js;
+  js.valid.fill(true);
+  for (int j = 0; j < core::kNumJoints; ++j) js.q[j] = board_.joints[j].nominal_stance_rad;
+  std::array<bool, core::kNumJoints> faulted{};
+  std::array<JointCommand, core::kNumJoints> cmd{};
+  bool mm = false;
+  for (int k = 0; k < 4; ++k) sc.update(k * 0.0025, js, faulted, k, cmd, &mm);
+  ASSERT_EQ(sc.state(), ControlState::kStandUp);
+  js.qd[5] = 2.0 * board_.joints[5].velocity_limit_rad_s;
+  sc.update(0.0125, js, faulted, 5, cmd, &mm);
+  EXPECT_EQ(sc.state(), ControlState::kDamp);
+  ASSERT_EQ(sc.faults().size(), 1u);
+  EXPECT_EQ(sc.faults()[0].kind, FaultKind::kVelocityLimit);
+  EXPECT_EQ(sc.faults()[0].joint, 5);
+}
+
+}  // namespace
+}  // namespace stride::app
