@@ -65,6 +65,7 @@ int bench_nlp(const Args& args) {
         timed.tol = 1e-14;
         timed.constraint_tol = 1e-14;
         timed.max_iter = 100;
+        timed.two_phase = false;  // one Ipopt run of 100 iterations, with the costs if any
         nlp::Solver timer(problem, timed);
         const nlp::SolveResult& t = timer.solve(x0);
         Row row;
@@ -85,24 +86,34 @@ int bench_nlp(const Args& args) {
       }
     }
   }
-  // Convergence from the heuristic over sampled flat tasks (the feasibility problem).
-  int converged = 0;
-  double total_ms = 0;
-  int total_iters = 0;
-  if (tasks > 0) {
+  // Convergence from the heuristic over sampled flat tasks (the task space: start within
+  // 1.5 m of the goal, |Y| <= 0.75 m, |YAW| <= 30 deg), without and with the costs.
+  int converged[2] = {0, 0}, total_iters[2] = {0, 0};
+  double total_ms[2] = {0, 0}, total_cost[2] = {0, 0};
+  for (int c = 0; c < 2 && tasks > 0; ++c) {
     const terrain::HeightMap flat;
-    nlp::Formulation problem(nlp::flat_spec(), robot, flat);
+    nlp::ProblemSpec spec = nlp::flat_spec();
+    if (c == 1) {
+      spec.costs = nlp::default_costs();
+      spec.costs.edge = 0.0;
+    }
+    nlp::Formulation problem(spec, robot, flat);
     nlp::Solver solver(problem);
     Eigen::VectorXd x0(problem.num_variables());
     std::mt19937 rng(2024);
-    std::uniform_real_distribution<double> ux(-1.4, -0.6), uy(-0.4, 0.4), uyaw(-nlp::kMaxYaw, nlp::kMaxYaw);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
     for (int k = 0; k < tasks; ++k) {
-      problem.set_task(nlp::scenario_task(terrain::TerrainKind::kFlat, {ux(rng), uy(rng), uyaw(rng)}, {}));
+      Eigen::Vector3d t;
+      do {
+        t = Eigen::Vector3d(1.5 * u(rng), 0.75 * u(rng), nlp::kMaxYaw * u(rng));
+      } while (t.head<2>().norm() > 1.5);
+      problem.set_task(nlp::scenario_task(terrain::TerrainKind::kFlat, t, {}));
       problem.heuristic(x0);
       const nlp::SolveResult& r = solver.solve(x0);
-      converged += r.max_violation <= 1e-4 && r.iterations <= 100;
-      total_ms += r.solve_ms;
-      total_iters += r.iterations;
+      converged[c] += r.max_violation <= 1e-4 && r.iterations <= 100;
+      total_ms[c] += r.solve_ms;
+      total_iters[c] += r.iterations;
+      total_cost[c] += r.cost;
     }
   }
 
@@ -125,10 +136,14 @@ int bench_nlp(const Args& args) {
           .end_object();
     }
     w.end_array();
-    w.key("flat_convergence").begin_object().field("tasks", tasks).field("converged", converged);
-    w.field("mean_solve_ms", tasks ? total_ms / tasks : 0.0)
-        .field("mean_iterations", tasks ? double(total_iters) / tasks : 0.0)
-        .end_object();
+    for (int c = 0; c < 2; ++c) {
+      w.key(c == 0 ? "flat_convergence" : "flat_convergence_costs").begin_object();
+      w.field("tasks", tasks).field("converged", converged[c]);
+      w.field("mean_solve_ms", tasks ? total_ms[c] / tasks : 0.0)
+          .field("mean_iterations", tasks ? double(total_iters[c]) / tasks : 0.0)
+          .field("mean_cost", tasks ? total_cost[c] / tasks : 0.0)
+          .end_object();
+    }
     w.end_object();
     std::printf("%s\n", w.str().c_str());
     return 0;
@@ -150,10 +165,12 @@ int bench_nlp(const Args& args) {
                 r.iterations, r.solve_ms, r.status.c_str(),
                 r.costs ? (std::to_string(int(pf)) + " / " + std::to_string(int(pm))).c_str() : "");
   }
-  if (tasks > 0) {
-    std::printf("flat ground, %d sampled tasks from the heuristic: %d converged (max violation <= "
-                "1e-4 within 100 iterations), mean %.1f iterations, %.1f ms per solve\n",
-                tasks, converged, double(total_iters) / tasks, total_ms / tasks);
+  for (int c = 0; c < 2 && tasks > 0; ++c) {
+    std::printf("flat ground %s costs, %d sampled tasks from the heuristic: %d converged (max "
+                "violation <= 1e-4 within 100 iterations), mean %.1f iterations, %.1f ms per solve, "
+                "mean cost %.3g\n",
+                c == 0 ? "without" : "with", tasks, converged[c], double(total_iters[c]) / tasks,
+                total_ms[c] / tasks, total_cost[c] / tasks);
   }
   std::printf("goal: Full with costs mean per-iteration <= 5 ms flat, <= 10 ms pallets; solve <= "
               "0.2 s flat, <= 0.5 s pallets\n");

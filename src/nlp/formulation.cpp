@@ -192,6 +192,7 @@ struct Formulation::Impl {
   std::array<std::vector<Phase>, kNumFeet> phases;
   std::vector<int> stance_nodes, apex_nodes, force_nodes;  // variable ones, for rows and costs
   std::vector<int> apex_phase_foot, apex_phase_index;
+  int num_hull = 0;  // inner Bezier control points of the force segments with rows
 
   Eigen::VectorXd xl, xu, gl, gu;
   std::vector<Block> blocks;
@@ -275,8 +276,11 @@ struct Formulation::Impl {
     return std::clamp(static_cast<int>(std::floor(t / spec.dt + 1e-9)), 0, num_seg - 1);
   }
   void base(double t, bool angular, int order, Lin3& out) const {
+    base_in(base_segment(t), t, angular, order, out);
+  }
+  // The same on base segment k (t at a node: from the left or the right segment).
+  void base_in(int k, double t, bool angular, int order, Lin3& out) const {
     out.clear();
-    const int k = base_segment(t);
     const std::vector<int>& nodes = angular ? base_ang : base_lin;
     segment(nodes[k], nodes[k + 1], zero_time, end_time, k * spec.dt / spec.horizon,
             (k + 1) * spec.dt / spec.horizon, t, order, out);
@@ -529,12 +533,23 @@ void Formulation::Impl::build() {
     blocks.push_back({name, m, count});
     m += count;
   };
-  block("dynamics", 6 * num_seg);
+  block("dynamics", 12 * num_seg);
   block("kinematic_box", 3 * kNumFeet * npts);
   block("base_clearance", kNumFeet * npts);
   block("terrain", static_cast<int>(stance_nodes.size()));
   block("swing_clearance", 2 * static_cast<int>(apex_nodes.size()));
   block("friction", 4 * static_cast<int>(force_nodes.size()));
+  // Inner Bezier control points of every force segment whose end node is not the zero node.
+  for (int f = 0; f < kNumFeet; ++f) {
+    for (const Phase& ph : phases[f]) {
+      if (!ph.stance) continue;
+      for (int i = 0; i < 3; ++i) {
+        if (ph.force[i] != zero_node) ++num_hull;
+        if (ph.force[i + 1] != zero_node) ++num_hull;
+      }
+    }
+  }
+  block("force_hull", 5 * num_hull);
   gl = Eigen::VectorXd::Zero(m);
   gu = Eigen::VectorXd::Zero(m);
   {
@@ -556,6 +571,10 @@ void Formulation::Impl::build() {
     for (int i = 0; i < blocks[5].count; ++i) {
       gl[blocks[5].first + i] = -kInf;
       gu[blocks[5].first + i] = 0.0;
+    }
+    for (int i = 0; i < blocks[6].count; ++i) {
+      gl[blocks[6].first + i] = -kInf;
+      gu[blocks[6].first + i] = i % 5 == 4 ? robot.max_force : 0.0;
     }
   }
 
@@ -599,18 +618,20 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   Lin3 r, rdd, e, ed, edd, p, fq;
   std::array<Lin3, kNumFeet> feet, forces;
 
-  // Single-rigid-body dynamics: m rddot = sum f + m g; I w' + w x I w = sum (p - r) x f. At the
-  // middle of each base segment: a cubic's acceleration is linear, so its mean over the segment
-  // (the velocity change) is the midpoint value and the base cannot gain momentum between
-  // collocation points, as it can when only a segment's start is constrained.
+  // Single-rigid-body dynamics: m rddot = sum f + m g; I w' + w x I w = sum (p - r) x f. At both
+  // ends of every base segment (every node, from the left and from the right): a cubic's
+  // acceleration is linear over its segment, so holding it at both ends pins it along the whole
+  // segment to the linear interpolation of the end forces; at the midpoint alone, the ends can
+  // swing in opposite directions with no force behind them (+-100 rad/s between nodes).
   for (int k = 0; k < num_seg; ++k) {
-    const double t = (k + 0.5) * spec.dt;
-    begin(blocks[0].first + 6 * k);
-    base(t, false, 0, r);
-    base(t, false, 2, rdd);
-    base(t, true, 0, e);
-    base(t, true, 1, ed);
-    base(t, true, 2, edd);
+   for (int side = 0; side < 2; ++side) {
+    const double t = (k + side) * spec.dt;
+    begin(blocks[0].first + 12 * k + 6 * side);
+    base_in(k, t, false, 0, r);
+    base_in(k, t, false, 2, rdd);
+    base_in(k, t, true, 0, e);
+    base_in(k, t, true, 1, ed);
+    base_in(k, t, true, 2, edd);
     Eigen::Vector3d fsum = Eigen::Vector3d::Zero(), msum = Eigen::Vector3d::Zero();
     for (int f = 0; f < kNumFeet; ++f) {
       foot(f, t, feet[f]);
@@ -663,6 +684,7 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
       add_lin(3, j_r, r);
     }
     flush(6);
+   }
   }
 
   // Kinematic box: R^T (p - r) - nominal within +-box_half; base clearance r_z - p_z.
@@ -740,6 +762,44 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
       add(2 * d + 1, slot(id, 2), -mu);
     }
     flush(4);
+  }
+  // Forces between the nodes: a cubic segment is the Bezier curve with control points
+  // (f0, f0 + h/3 f0', f1 - h/3 f1', f1) and lies in their convex hull, so with every control
+  // point inside the friction pyramid (which implies f_z >= 0) and below f_max, the whole
+  // polynomial is; the nodes are b0 and b3 (bounds and the friction rows above), here b1 and b2.
+  {
+    Eigen::Matrix<double, 5, 3> a;
+    a << 1, 0, -mu, -1, 0, -mu, 0, 1, -mu, 0, -1, -mu, 0, 0, 1;
+    int hull = 0;
+    for (int f = 0; f < kNumFeet; ++f) {
+      for (const Phase& ph : phases[f]) {
+        if (!ph.stance) continue;
+        const double dur = time_val[ph.t1] - time_val[ph.t0];
+        for (int i = 0; i < 3; ++i) {
+          for (int end = 0; end < 2; ++end) {
+            const int id = ph.force[i + end];
+            if (id == zero_node) continue;
+            // b = value + sign h/3 rate, h = dur / 3.
+            const double sign = end == 0 ? 1.0 : -1.0;
+            Lin3& q = fq;
+            q.clear();
+            q.v = value(id) + sign * dur / 9.0 * rate(id);
+            for (int d = 0; d < 3; ++d) {
+              q.add(slot(id, d), Eigen::Vector3d::Unit(d));
+              q.add(slot(id, 3 + d), sign * dur / 9.0 * Eigen::Vector3d::Unit(d));
+            }
+            const Eigen::Vector3d dt1 = sign / 9.0 * rate(id);
+            q.add(time_var[ph.t1], dt1);
+            q.add(time_var[ph.t0], Eigen::Vector3d(-dt1));
+            begin(blocks[6].first + 5 * hull++);
+            const Eigen::Matrix<double, 5, 1> gv = a * q.v;
+            for (int j = 0; j < 5; ++j) set_g(j, gv[j]);
+            add_lin(0, a, q);
+            flush(5);
+          }
+        }
+      }
+    }
   }
   g_out = nullptr;
   jac_out = nullptr;
@@ -1035,6 +1095,27 @@ void Formulation::jacobian_structure(int* rows, int* cols) const {
 
 void Formulation::jacobian_values(const double* x, double* values) {
   impl_->eval_rows(x, nullptr, values);
+}
+
+void Formulation::scaling(double* x_scale, double* g_scale) const {
+  const Impl& s = *impl_;
+  const double weight = s.robot.mass * kGravity;
+  const double f_unit = weight / 4, rate_unit = f_unit / 0.1;
+  std::fill(x_scale, x_scale + s.n, 1.0);
+  for (int id : s.force_nodes) {
+    for (int d = 0; d < 3; ++d) {
+      x_scale[s.slot(id, d)] = 1.0 / f_unit;
+      x_scale[s.slot(id, 3 + d)] = 1.0 / rate_unit;
+    }
+  }
+  std::fill(g_scale, g_scale + s.m, 1.0);
+  const Block& dyn = s.blocks[0];
+  for (int i = 0; i < dyn.count; ++i) {
+    g_scale[dyn.first + i] = i % 6 < 3 ? 1.0 / kGravity : 1.0 / (0.3 * weight);
+  }
+  for (int b : {5, 6}) {
+    for (int i = 0; i < s.blocks[b].count; ++i) g_scale[s.blocks[b].first + i] = 1.0 / f_unit;
+  }
 }
 
 double Formulation::max_violation(const double* x) {

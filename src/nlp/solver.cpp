@@ -6,6 +6,7 @@
 #include <IpTNLP.hpp>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "stride/core/clock.hpp"
@@ -61,7 +62,9 @@ namespace {
 
 class Adapter : public Ipopt::TNLP {
  public:
-  Adapter(Formulation& nlp) : nlp_(nlp), x0_(nlp.num_variables()), x_(nlp.num_variables()) {}
+  Adapter(Formulation& nlp, double tol)
+      : nlp_(nlp), x0_(nlp.num_variables()), x_(nlp.num_variables()),
+        best_x_(nlp.num_variables()), g_(nlp.num_constraints()), tol_(tol) {}
 
   Eigen::VectorXd& x0() { return x0_; }
   const Eigen::VectorXd& x() const { return x_; }
@@ -69,7 +72,25 @@ class Adapter : public Ipopt::TNLP {
     t_start_ = core::now_ns();
     t_first_ = t_last_ = t_start_;
     iterations_ = 0;
+    iteration_offset_ = 0;
     objective_ = 0.0;
+    best_cost_ = std::numeric_limits<double>::infinity();
+  }
+  // Phase 1 (feasibility) has no objective; phase 2 counts its iterations after phase 1's.
+  void set_phase(bool with_cost) {
+    with_cost_ = with_cost;
+    iteration_offset_ = iterations_;
+  }
+  // The cheapest point within the tolerance that Ipopt evaluated in the costed phase (trial
+  // points included: a feasible point is a valid plan whether or not the line search kept it).
+  bool has_best() const { return std::isfinite(best_cost_); }
+  const Eigen::VectorXd& best_x() const { return best_x_; }
+  double best_cost() const { return best_cost_; }
+  void keep_if_best(const Eigen::VectorXd& x) {
+    const bool saved = with_cost_;
+    with_cost_ = true;
+    eval_g(x.size(), x.data(), true, static_cast<Ipopt::Index>(g_.size()), g_.data());
+    with_cost_ = saved;
   }
   std::int64_t t_start() const { return t_start_; }
   std::int64_t t_first() const { return t_first_; }
@@ -94,21 +115,48 @@ class Adapter : public Ipopt::TNLP {
     std::copy_n(nlp_.g_upper().data(), m, gu);
     return true;
   }
+  bool get_scaling_parameters(Ipopt::Number& obj_scaling, bool& use_x_scaling, Ipopt::Index n,
+                              Ipopt::Number* x_scaling, bool& use_g_scaling, Ipopt::Index m,
+                              Ipopt::Number* g_scaling) override {
+    obj_scaling = obj_scaling_;
+    use_x_scaling = use_g_scaling = true;
+    nlp_.scaling(x_scaling, g_scaling);
+    return true;
+  }
+  void set_obj_scaling(double s) { obj_scaling_ = s; }
   bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool, Ipopt::Number*,
                           Ipopt::Number*, Ipopt::Index, bool, Ipopt::Number*) override {
     if (init_x) std::copy_n(x0_.data(), n, x);
     return true;
   }
   bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& f) override {
-    f = nlp_.cost(x);
+    f = with_cost_ ? nlp_.cost(x) : 0.0;
     return std::isfinite(f);
   }
-  bool eval_grad_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number* g) override {
-    nlp_.cost_gradient(x, g);
+  bool eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number* g) override {
+    if (with_cost_) {
+      nlp_.cost_gradient(x, g);
+    } else {
+      std::fill(g, g + n, 0.0);
+    }
     return true;
   }
-  bool eval_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Number* g) override {
+  bool eval_g(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
     nlp_.constraints(x, g);
+    if (with_cost_) {
+      const Eigen::VectorXd &gl = nlp_.g_lower(), &gu = nlp_.g_upper();
+      const Eigen::VectorXd &xl = nlp_.x_lower(), &xu = nlp_.x_upper();
+      double v = 0.0;
+      for (int i = 0; i < m && v <= tol_; ++i) v = std::max({v, gl[i] - g[i], g[i] - gu[i]});
+      for (int i = 0; i < n && v <= tol_; ++i) v = std::max({v, xl[i] - x[i], x[i] - xu[i]});
+      if (v <= tol_) {
+        const double c = nlp_.cost(x);
+        if (c < best_cost_) {
+          best_cost_ = c;
+          std::copy_n(x, n, best_x_.data());
+        }
+      }
+    }
     return true;
   }
   bool eval_jac_g(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Index, Ipopt::Index,
@@ -125,9 +173,9 @@ class Adapter : public Ipopt::TNLP {
                              Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
                              const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
     const std::int64_t t = core::now_ns();
-    if (iter == 1) t_first_ = t;
+    if (iteration_offset_ + iter == 1) t_first_ = t;
     t_last_ = t;
-    iterations_ = iter;
+    iterations_ = iteration_offset_ + iter;
     return true;
   }
   void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
@@ -142,8 +190,13 @@ class Adapter : public Ipopt::TNLP {
   Formulation& nlp_;
   Eigen::VectorXd x0_, x_;
   std::int64_t t_start_ = 0, t_first_ = 0, t_last_ = 0;
-  int iterations_ = 0;
+  int iterations_ = 0, iteration_offset_ = 0;
   double objective_ = 0.0;
+  double obj_scaling_ = 1.0;
+  bool with_cost_ = true;
+  Eigen::VectorXd best_x_;
+  std::vector<double> g_;
+  double best_cost_ = 0.0, tol_ = 1e-4;
 };
 
 }  // namespace
@@ -174,10 +227,12 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetStringValue("jacobian_approximation", "exact");
   o.SetStringValue("hessian_approximation", "limited-memory");
   o.SetStringValue("linear_solver", "mumps");
+  o.SetStringValue("nlp_scaling_method", "user-scaling");
+  o.SetStringValue("mu_strategy", "adaptive");
   if (s.app->Initialize() != Ipopt::Solve_Succeeded) {
     throw std::runtime_error("nlp: Ipopt failed to initialize");
   }
-  s.adapter = new Adapter(nlp);
+  s.adapter = new Adapter(nlp, options.constraint_tol);
   s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());
 }
 
@@ -185,21 +240,52 @@ Solver::~Solver() = default;
 
 const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   Impl& s = *impl_;
-  s.adapter->x0() = x0;
-  s.adapter->start_clock();
+  Adapter& a = *s.adapter;
+  Ipopt::OptionsList& o = *s.app->Options();
+  const bool costs = s.nlp.spec().costs.any();
+  const bool two_phase = costs && s.options.two_phase;
+  a.x0() = x0;
+  a.start_clock();
   Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);
-  const Ipopt::ApplicationReturnStatus rs = s.app->OptimizeTNLP(tnlp);
+  // Phase 1: feasibility only (no objective), which the limited-memory method solves in a few
+  // iterations from the heuristic. Phase 2: the costs from that feasible point for a bounded number
+  // of iterations; with costs the quasi-Newton Lagrangian converges slowly and its iterates drift
+  // off the constraints (violations 1e-3..1e-1 after 100 iterations from the heuristic). Phase 3:
+  // feasibility again from where phase 2 ended, a few iterations, which keeps most of the cost
+  // reduction. The result is the cheapest feasible point of the three phases (phase 2's trial points
+  // included): feasible to the tolerance with the cost reduced, not a certified optimum.
+  o.SetIntegerValue("max_iter", s.options.max_iter);
+  a.set_phase(!two_phase);
+  Ipopt::ApplicationReturnStatus rs = s.app->OptimizeTNLP(tnlp);
+  const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
+  if (two_phase && a.iterations() + polish < s.options.max_iter) {
+    a.x0() = a.x();
+    a.set_phase(true);
+    a.keep_if_best(a.x());
+    o.SetIntegerValue("max_iter", s.options.max_iter - polish - a.iterations());
+    s.app->OptimizeTNLP(tnlp);
+    a.x0() = a.x();
+    a.set_phase(false);
+    o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
+    rs = s.app->OptimizeTNLP(tnlp);
+    a.keep_if_best(a.x());
+  }
   const std::int64_t t_end = core::now_ns();
   SolveResult& r = s.result;
   r.ipopt_status = static_cast<int>(rs);
   r.status = map_ipopt_status(r.ipopt_status);
-  r.iterations = s.adapter->iterations();
+  r.iterations = a.iterations();
   r.solve_ms = (t_end - s.adapter->t_start()) / 1e6;
   r.first_iter_ms = r.iterations > 0 ? (s.adapter->t_first() - s.adapter->t_start()) / 1e6 : r.solve_ms;
   r.mean_iter_ms = r.iterations > 0 ? r.solve_ms / r.iterations : r.solve_ms;
-  r.x = s.adapter->x();
+  r.x = a.x();
   r.cost = s.nlp.cost(r.x.data());
   r.max_violation = s.nlp.max_violation(r.x.data());
+  if (costs && a.has_best() && (r.max_violation > s.options.constraint_tol || a.best_cost() < r.cost)) {
+    r.x = a.best_x();
+    r.cost = s.nlp.cost(r.x.data());
+    r.max_violation = s.nlp.max_violation(r.x.data());
+  }
   // Converged means feasible to the tolerance, whatever Ipopt says about optimality.
   if (r.status == SolveStatus::kConverged && r.max_violation > s.options.constraint_tol) {
     r.status = SolveStatus::kInfeasible;

@@ -155,6 +155,12 @@ class Formulation {
   void jacobian_structure(int* rows, int* cols) const;
   void jacobian_values(const double* x, double* values);
 
+  // The scaling the solver should work in (Ipopt's user-scaling: scaled = scale * unscaled): forces
+  // in units of the robot's weight over 4 and their rates over a tenth of a second, dynamics rows in
+  // g and in the weight times 0.3 m, force rows in the weight over 4; everything else in metres,
+  // radians and seconds, already O(1).
+  void scaling(double* x_scale, double* g_scale) const;
+
   // Largest violation of a constraint or variable bound.
   double max_violation(const double* x);
   State sample(const double* x, double t);

@@ -21,6 +21,10 @@ struct SolverOptions {
   double constraint_tol = 1e-4;  // max violation accepted as converged
   double tol = 1e-3;             // Ipopt's overall (scaled) optimality tolerance
   bool exact_hessian = false;    // not implemented: limited-memory (L-BFGS) only
+  // With costs: a feasibility solve, the costs from its solution, then feasibility again from
+  // there (solver.cpp says why), sharing max_iter; the last phase gets polish_iterations of them.
+  bool two_phase = true;
+  int polish_iterations = 15;
   int print_level = 0;
   double max_cpu_s = 30.0;
 };
