@@ -306,7 +306,17 @@ int run(const Args& args) {
     const Eigen::Vector3d task_xyyaw = parse_triple("task", args.get("task"));
     const terrain::PalletPose no_pallet{0.0, 0.0, 0.0};
     const terrain::HeightMap map(terrain::TerrainKind::kFlat, no_pallet);
-    nlp::Formulation problem(nlp::flat_spec(), nlp::robot_params_from_board(board), map);
+    // With the analytic costs: a feasibility-only plan is any point of the feasible set (it may
+    // raise the base to the edge of the legs' reach); the costs make it one a robot can follow.
+    nlp::ProblemSpec spec = nlp::flat_spec();
+    spec.costs = nlp::default_costs();
+    spec.costs.edge = 0.0;  // no step edges on flat ground
+    nlp::RobotParams robot = nlp::robot_params_from_board(board);
+    if (args.has("box")) {
+      const Eigen::Vector3d box = parse_triple("box", args.get("box"));
+      robot.box_half = box;
+    }
+    nlp::Formulation problem(spec, robot, map);
     nlp::Task task;
     try {
       task = nlp::scenario_task(terrain::TerrainKind::kFlat, task_xyyaw, no_pallet);
@@ -765,6 +775,7 @@ int verb_run(int argc, char** argv) {
             "candump format, CSV, plot) in a new log directory. Exit 0 when the scenario succeeds.");
   args.option("scenario", "NAME", "what to do: stand, sway, trot_in_place, flat", "stand")
       .option("task", "X,Y,YAW", "flat: where the base starts relative to the goal", "-1.5,0,0")
+      .option("box", "X,Y,Z", "flat: half extents of the planner's kinematic box (experiment)")
       .option("controller", "wbc|pd", "after the stand-up: the whole-body controller or joint PD", "wbc")
       .option("target", "sim|robot", "the hardware to run on", "sim")
       .option("duration", "SECONDS", "how long to run", "12")
