@@ -26,6 +26,8 @@ const char* to_string(FaultKind k) {
     case FaultKind::kJointLimit: return "joint_limit";
     case FaultKind::kVelocityLimit: return "velocity_limit";
     case FaultKind::kNonFinite: return "non_finite";
+    case FaultKind::kNoBaseState: return "no_base_state";
+    case FaultKind::kControllerFailed: return "controller_failed";
   }
   return "?";
 }
@@ -77,7 +79,9 @@ void StandController::inverse_kinematics(const std::array<Eigen::Vector3d, core:
 
 void StandController::trip(FaultKind kind, int joint, double t, std::uint64_t tick) {
   // Every joint's first fault is kept (up to the list's capacity), also after DAMP.
-  if (joint < 0 || !reported_[joint]) {
+  bool seen = joint >= 0 && reported_[joint];
+  for (const Fault& f : faults_) seen |= joint < 0 && f.joint < 0 && f.kind == kind;
+  if (!seen) {
     if (joint >= 0) reported_[joint] = true;
     (void)faults_.push_back(Fault{kind, joint, joint >= 0 ? bus_of_[joint] : -1, t, tick});
   }
@@ -107,7 +111,14 @@ void StandController::check_commands(double t, std::uint64_t tick, const JointSt
       trip(FaultKind::kNonFinite, j, t, tick);
     }
   }
-  if (state_ == ControlState::kDamp) damp(joints, commands);
+  if (state_ == ControlState::kDamp) {
+    damp(joints, commands);
+    return;
+  }
+  // Whoever filled the commands, no feed-forward beyond the board's torque limits leaves.
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    commands[j].tau = std::clamp(commands[j].tau, -torque_limit_[j], torque_limit_[j]);
+  }
 }
 
 // Joint torques that hold the robot's weight shared over four feet, with the base assumed level:
@@ -140,7 +151,13 @@ void StandController::update(double t, const JointState& joints,
     if (faulted[j]) trip(FaultKind::kDriveTimeout, j, t, tick);
   }
   for (int j = 0; j < core::kNumJoints && state_ != ControlState::kDamp; ++j) {
-    if (!joints.valid[j] || state_ == ControlState::kInit) continue;
+    if (!joints.valid[j]) continue;
+    if (!std::isfinite(joints.q[j]) || !std::isfinite(joints.qd[j]) ||
+        !std::isfinite(joints.tau[j])) {
+      trip(FaultKind::kNonFinite, j, t, tick);  // decoded replies are finite; offsets may not be
+      continue;
+    }
+    if (state_ == ControlState::kInit) continue;
     if (joints.q[j] < lower_[j] - gains_.limit_margin_rad ||
         joints.q[j] > upper_[j] + gains_.limit_margin_rad) {
       trip(FaultKind::kJointLimit, j, t, tick);

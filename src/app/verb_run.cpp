@@ -295,7 +295,6 @@ int run(const Args& args) {
   for (int j = 0; j < core::kNumJoints; ++j) {
     wbc_params.torque_limit[j] = board.joints[j].torque_limit_nm;
   }
-  wbc_params.friction = std::min(wbc_params.friction, 0.8 * friction);
   WbcBehaviour behaviour(model, wbc_params, motion);
 
   // The flat scenario plans before the loop starts (the planner thread's job once it exists):
@@ -381,6 +380,10 @@ int run(const Args& args) {
   }
   const double nominal_height = model::nominal_standing_configuration(model, board)[2];
 
+  // Ticks a stale command may stand in for a missing base state or a failed QP.
+  constexpr int kStaleTicks = 4;
+  int no_base = 0, qp_failing = 0;
+  std::array<JointCommand, core::kNumJoints> last_good{};
   const std::int64_t wall_start = core::now_ns();
   try {
     MotorModeGuard guard(io);
@@ -400,6 +403,7 @@ int run(const Args& args) {
             t - controller.standing_since_s() >= 0.5) {
           behaviour.start(t, base, io.state());
           controller.hand_over();
+          last_good = commands;  // the stand's hold: what a first failed solve falls back to
           wbc_start_s = t;
           if (sim_hw) {
             for (int leg = 0; leg < model::kNumFeet; ++leg) {
@@ -408,10 +412,22 @@ int run(const Args& args) {
           }
         }
         std::int64_t wbc_ns = -1;
-        if (controller.state() == ControlState::kWbc && base_ok) {
-          const std::int64_t w0 = core::now_ns();
-          behaviour.update(t, dt, base, io.state(), commands);
-          wbc_ns = core::now_ns() - w0;
+        if (controller.state() == ControlState::kWbc) {
+          // Without a base state, or with QPs failing, the last commands may stand for a few
+          // ticks (a lost sample is no emergency); after that, DAMP.
+          if (base_ok) {
+            const std::int64_t w0 = core::now_ns();
+            behaviour.update(t, dt, base, io.state(), commands);
+            wbc_ns = core::now_ns() - w0;
+            qp_failing = behaviour.output().ok() ? 0 : qp_failing + 1;
+            if (qp_failing == 0) last_good = commands;
+            no_base = 0;
+          } else {
+            ++no_base;
+          }
+          if (no_base > kStaleTicks) controller.fault(FaultKind::kNoBaseState, t, k);
+          if (qp_failing > kStaleTicks) controller.fault(FaultKind::kControllerFailed, t, k);
+          if (qp_failing > 0) commands = last_good;  // never send a failed solve's torques
         }
         controller.check_commands(t, static_cast<std::uint64_t>(k), io.state(), commands);
         const std::int64_t t2 = core::now_ns();
@@ -587,6 +603,7 @@ int run(const Args& args) {
   require(core::allocation_hooks_linked(), "allocation hooks not linked: nothing was counted");
   require(allocs_in_loop == 0 && frees_in_loop == 0, "heap use in the control loop");
   require(final_state == expected, "final state is not the expected one");
+  require(behaviour.qp_failures() == 0, "a whole-body QP failed");
   if (expect_damp) {
     bool detected = false;
     for (const Fault& f : controller.faults()) {

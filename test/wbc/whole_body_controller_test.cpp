@@ -4,6 +4,8 @@
 // only in what is left, and update() allocates nothing.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include "stride/config/board.hpp"
 #include "stride/core/alloc_counter.hpp"
 #include "stride/model/algorithms.hpp"
@@ -141,6 +143,55 @@ TEST_F(WbcTest, ForceLevelFollowsAReachableReferenceWithoutDisturbingTheBase) {
   const WbcOutput& out2 = wbc.update(q, v, ref);
   EXPECT_LT(out2.qdd.head<6>().cwiseAbs().maxCoeff(), 1e-6);
   EXPECT_NEAR(out2.force[0].z() + out2.force[1].z(), 2.0 * share, 0.5);
+}
+
+// A yawed and rolled base that moves: the base task is met in the world frame, so a frame slip
+// (R for R') in the task rows would show. With four feet down the base task has room (6 rows in
+// 12 free directions, no inequality active).
+TEST_F(WbcTest, BaseTaskIsMetInTheWorldFrameForARotatedMovingBase) {
+  WbcParams params;
+  WholeBodyController wbc(*model_, params);
+  model::ConfigVector q = standing();
+  const Eigen::Quaterniond rot(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()) *
+                               Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitX()));
+  q.segment<4>(3) << rot.x(), rot.y(), rot.z(), rot.w();
+  model::TangentVector v = model::TangentVector::Zero();
+  v.head<3>() << 0.05, -0.03, 0.0;  // base frame
+  v.segment<3>(3) << 0.0, 0.0, 0.1;
+  WbcReference ref;
+  ref.base_position = q.head<3>();
+  ref.base_rotation = rot.toRotationMatrix();
+  const Eigen::Matrix3d r = rot.toRotationMatrix();
+  ref.base_velocity = r * v.head<3>();  // no velocity error: the PD adds nothing
+  ref.base_angular_velocity = r * v.segment<3>(3);
+  ref.base_acceleration = Eigen::Vector3d(0.2, -0.1, 0.05);
+  ref.base_angular_acceleration = Eigen::Vector3d(0.0, 0.1, -0.2);
+  const WbcOutput& out = wbc.update(q, v, ref);
+  ASSERT_TRUE(out.ok());
+  EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
+  // World linear acceleration of the base origin: R (vdot + w x v), angular: R wdot.
+  const Eigen::Vector3d a_world =
+      r * (out.qdd.head<3>() + v.segment<3>(3).cross(v.head<3>()));
+  const Eigen::Vector3d alpha_world = r * out.qdd.segment<3>(3);
+  EXPECT_LT((a_world - ref.base_acceleration).norm(), 1e-6) << a_world.transpose();
+  EXPECT_LT((alpha_world - ref.base_angular_acceleration).norm(), 1e-6) << alpha_world.transpose();
+}
+
+// Torque limits low enough to bind: the levels below keep them as hard constraints, so the
+// torques stay within them even though the base task then cannot be met exactly.
+TEST_F(WbcTest, BindingTorqueLimitsHoldAcrossTheLevels) {
+  WbcParams params;
+  params.torque_limit = model::JointVector::Constant(14.0);
+  WholeBodyController wbc(*model_, params);
+  const model::ConfigVector q = standing();
+  WbcReference ref;
+  ref.base_position = q.head<3>();
+  ref.base_acceleration = Eigen::Vector3d(0.0, 0.0, 3.0);  // push up hard
+  const WbcOutput& out = wbc.update(q, model::TangentVector::Zero(), ref);
+  ASSERT_TRUE(out.ok()) << to_string(out.level[0]) << " " << to_string(out.level[1]);
+  EXPECT_GT(out.iterations[1], 0) << "a limit must have become active in level 2";
+  for (int j = 0; j < model::kNj; ++j) EXPECT_LE(std::abs(out.tau[j]), 14.0 + 1e-6) << j;
+  EXPECT_LT(out.qdd[2], 3.0) << "the task gives way to the limits";
 }
 
 TEST_F(WbcTest, UpdateDoesNotAllocate) {

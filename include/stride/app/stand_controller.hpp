@@ -21,7 +21,14 @@ namespace stride::app {
 enum class ControlState : std::uint8_t { kInit, kStandUp, kStand, kWbc, kDamp };
 const char* to_string(ControlState s);
 
-enum class FaultKind : std::uint8_t { kDriveTimeout, kJointLimit, kVelocityLimit, kNonFinite };
+enum class FaultKind : std::uint8_t {
+  kDriveTimeout,
+  kJointLimit,
+  kVelocityLimit,
+  kNonFinite,
+  kNoBaseState,       // the whole-body controller lost its base state
+  kControllerFailed,  // the whole-body controller's QPs failed several ticks in a row
+};
 const char* to_string(FaultKind k);
 
 struct Fault {
@@ -63,6 +70,8 @@ class StandController {
   // DAMP, and the commands are replaced by DAMP's.
   void check_commands(double t, std::uint64_t tick, const JointState& joints,
                       std::array<JointCommand, core::kNumJoints>& commands);
+  // A fault found outside the monitor (by the caller): DAMP, and recorded.
+  void fault(FaultKind kind, double t, std::uint64_t tick) { trip(kind, -1, t, tick); }
   // In kStand, hands the commands over to the whole-body controller (kWbc).
   void hand_over() {
     if (state_ == ControlState::kStand) state_ = ControlState::kWbc;
