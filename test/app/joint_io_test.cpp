@@ -156,7 +156,26 @@ TEST_F(JointIoTest, FramesOnAForeignIdAreNeverData) {
   EXPECT_EQ(io.counters().foreign_id, 1u);
 }
 
-class StandControllerTest : public JointIoTest {};
+class StandControllerTest : public JointIoTest {
+ protected:
+  void SetUp() override {
+    JointIoTest::SetUp();
+    model_ = std::make_unique<model::Model>(model::build_model(board_.urdf));
+  }
+  // A controller past INIT (every drive answered, standing up), with js at the nominal stance.
+  std::unique_ptr<StandController> standing_up(JointState& js) {
+    auto sc = std::make_unique<StandController>(board_, *model_);
+    js.valid.fill(true);
+    for (int j = 0; j < core::kNumJoints; ++j) js.q[j] = board_.joints[j].nominal_stance_rad;
+    bool mm = false;
+    for (int k = 0; k < 4; ++k) sc->update(k * 0.0025, js, faulted_, k, cmd_, &mm);
+    EXPECT_EQ(sc->state(), ControlState::kStandUp);
+    return sc;
+  }
+  std::unique_ptr<model::Model> model_;
+  std::array<bool, core::kNumJoints> faulted_{};
+  std::array<JointCommand, core::kNumJoints> cmd_{};
+};
 
 TEST_F(StandControllerTest, RepeatsMotorModeUntilEveryDriveAnswered) {
   const model::Model model = model::build_model(board_.urdf);
@@ -177,16 +196,12 @@ TEST_F(StandControllerTest, RepeatsMotorModeUntilEveryDriveAnswered) {
 }
 
 TEST_F(StandControllerTest, NonFiniteCommandsTripDampWhichGuardsTheLimits) {
-  const model::Model model = model::build_model(board_.urdf);
-  StandController sc(board_, model);
   JointState js;
-  js.valid.fill(true);
-  for (int j = 0; j < core::kNumJoints; ++j) js.q[j] = board_.joints[j].nominal_stance_rad;
-  std::array<bool, core::kNumJoints> faulted{};
-  std::array<JointCommand, core::kNumJoints> cmd{};
+  auto sc_owner = standing_up(js);
+  StandController& sc = *sc_owner;
+  auto& cmd = cmd_;
+  auto& faulted = faulted_;
   bool mm = false;
-  for (int k = 0; k < 4; ++k) sc.update(k * 0.0025, js, faulted, k, cmd, &mm);
-  ASSERT_EQ(sc.state(), ControlState::kStandUp);
   cmd[3].tau = std::nan("");
   sc.check_commands(0.01, 4, js, cmd);
   ASSERT_EQ(sc.state(), ControlState::kDamp);
@@ -211,16 +226,12 @@ TEST_F(StandControllerTest, NonFiniteCommandsTripDampWhichGuardsTheLimits) {
 }
 
 TEST_F(StandControllerTest, VelocityBeyondItsLimitTrips) {
-  const model::Model model = model::build_model(board_.urdf);
-  StandController sc(board_, model);
   JointState js;
-  js.valid.fill(true);
-  for (int j = 0; j < core::kNumJoints; ++j) js.q[j] = board_.joints[j].nominal_stance_rad;
-  std::array<bool, core::kNumJoints> faulted{};
-  std::array<JointCommand, core::kNumJoints> cmd{};
+  auto sc_owner = standing_up(js);
+  StandController& sc = *sc_owner;
+  auto& cmd = cmd_;
+  auto& faulted = faulted_;
   bool mm = false;
-  for (int k = 0; k < 4; ++k) sc.update(k * 0.0025, js, faulted, k, cmd, &mm);
-  ASSERT_EQ(sc.state(), ControlState::kStandUp);
   js.qd[5] = 2.0 * board_.joints[5].velocity_limit_rad_s;
   sc.update(0.0125, js, faulted, 5, cmd, &mm);
   EXPECT_EQ(sc.state(), ControlState::kDamp);
