@@ -20,6 +20,19 @@ Smooth smoothstep(double x) {
   return {x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x), 6.0 - 12.0 * x};
 }
 
+// 10x^3 - 15x^4 + 6x^5 and its first two derivatives in x: zero velocity and acceleration at the
+// ends.
+Smooth quintic(double x) {
+  if (x <= 0.0) return {0.0, 0.0, 0.0};
+  if (x >= 1.0) return {1.0, 0.0, 0.0};
+  const double x2 = x * x;
+  return {x2 * x * (10.0 - 15.0 * x + 6.0 * x2), 30.0 * x2 * (1.0 - x) * (1.0 - x),
+          60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)};
+}
+
+// Diagonal pair `pair` (0: LF and RH, 1: RF and LH).
+constexpr std::array<std::array<int, 2>, 2> kDiagonal{{{0, 3}, {1, 2}}};
+
 Eigen::Matrix3d yaw_rotation(double yaw) {
   return Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
@@ -55,6 +68,76 @@ void WbcBehaviour::start(double t, const estimator::BaseState& base, const Joint
   model::foot_jacobians(model_, data, q_of(base, joints));
   feet0_ = data.foot_position;
   phase_.fill(ContactPhase::kStance);
+  // The plan's first stances assume its own start footholds: a stance foot left elsewhere by the
+  // stand-up (it rises above wherever the feet lay) runs out of reach once the base moves off.
+  num_step_pairs_ = 0;
+  plan_delay_ = 0.0;
+  if (motion_ == Motion::kPlan && plan_) {
+    const PlanSample& p0 = plan_->at(0.0);
+    for (int pair = 0; pair < 2; ++pair) {
+      bool off = false;
+      for (int leg : kDiagonal[pair]) {
+        off |= (p0.foot[leg] - feet0_[leg]).head<2>().norm() > p_.plan_step_tolerance_m;
+      }
+      if (off) step_pairs_[num_step_pairs_++] = pair;
+    }
+    plan_delay_ = num_step_pairs_ * (p_.trot_swing_s + p_.trot_stance_s);
+  }
+}
+
+void WbcBehaviour::plan_steps_schedule(double tau, std::array<bool, model::kNumFeet>& stance,
+                                       std::array<double, model::kNumFeet>& swing_s) const {
+  stance.fill(true);
+  swing_s.fill(0.0);
+  const double period = p_.trot_swing_s + p_.trot_stance_s;
+  if (tau < 0.0) return;
+  const int i = static_cast<int>(tau / period);
+  if (i >= num_step_pairs_) return;
+  const double in_step = tau - i * period;
+  if (in_step >= p_.trot_swing_s) return;
+  for (int leg : kDiagonal[step_pairs_[i]]) {
+    stance[leg] = false;
+    swing_s[leg] = in_step / p_.trot_swing_s;
+  }
+}
+
+void WbcBehaviour::plan_steps_reference(double tau) {
+  const PlanSample& p0 = plan_->at(0.0);
+  // Base: from where the WBC took over onto the plan's start pose, over all the steps.
+  const Smooth b = smoothstep(tau / plan_delay_);
+  const double db = b.ds / plan_delay_, ddb = b.dds / (plan_delay_ * plan_delay_);
+  const Eigen::Vector3d dp = p0.base_position - origin_;
+  ref_.base_position = origin_ + b.s * dp;
+  ref_.base_velocity = db * dp;
+  ref_.base_acceleration = ddb * dp;
+  const Eigen::Matrix3d r0 = yaw_rotation(yaw0_);
+  const Eigen::AngleAxisd rot(p0.base_rotation * r0.transpose());
+  const Eigen::Vector3d phi = rot.angle() * rot.axis();  // world frame
+  ref_.base_rotation = Eigen::AngleAxisd(b.s * rot.angle(), rot.axis()).toRotationMatrix() * r0;
+  ref_.base_angular_velocity = db * phi;
+  ref_.base_angular_acceleration = ddb * phi;
+  // Feet: a stepping pair swings from where it stood onto the plan's start footholds.
+  const double period = p_.trot_swing_s + p_.trot_stance_s, T = p_.trot_swing_s;
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    ref_.foot_position[leg] = feet0_[leg];
+    ref_.foot_velocity[leg].setZero();
+    ref_.foot_acceleration[leg].setZero();
+  }
+  for (int i = 0; i < num_step_pairs_; ++i) {
+    const double s = std::clamp((tau - i * period) / T, 0.0, 1.0);
+    for (int leg : kDiagonal[step_pairs_[i]]) {
+      const Eigen::Vector3d d = p0.foot[leg] - feet0_[leg];
+      const Smooth x = quintic(s);
+      // z bump h 64 s^3 (1 - s)^3 on top of the blend.
+      const double h = p_.trot_height_m, u = s * (1.0 - s);
+      const double z = 64.0 * h * u * u * u;
+      const double dz = 192.0 * h * u * u * (1.0 - 2.0 * s);
+      const double ddz = 192.0 * h * (2.0 * u * (1.0 - 2.0 * s) * (1.0 - 2.0 * s) - 2.0 * u * u);
+      ref_.foot_position[leg] = feet0_[leg] + x.s * d + Eigen::Vector3d(0.0, 0.0, z);
+      ref_.foot_velocity[leg] = (x.ds * d + Eigen::Vector3d(0.0, 0.0, dz)) / T;
+      ref_.foot_acceleration[leg] = (x.dds * d + Eigen::Vector3d(0.0, 0.0, ddz)) / (T * T);
+    }
+  }
 }
 
 void WbcBehaviour::reference_at(double t) {
@@ -88,8 +171,11 @@ void WbcBehaviour::reference_at(double t) {
     ref_.foot_acceleration[leg].setZero();
   }
   ref_.has_forces = false;
-  if (motion_ == Motion::kPlan && plan_) {
-    const PlanSample& p = plan_->at(tau);
+  if (motion_ == Motion::kPlan && plan_ && tau < plan_delay_) {
+    plan_steps_reference(tau);
+  } else if (motion_ == Motion::kPlan && plan_) {
+    const double tp = tau - plan_delay_;  // the plan's clock
+    const PlanSample& p = plan_->at(tp);
     ref_.base_position = p.base_position;
     ref_.base_velocity = p.base_velocity;
     ref_.base_acceleration = p.base_acceleration;
@@ -97,7 +183,7 @@ void WbcBehaviour::reference_at(double t) {
     ref_.base_angular_velocity = p.angular_velocity;
     ref_.base_angular_acceleration = p.angular_acceleration;
     ref_.force = p.force;
-    ref_.has_forces = tau < plan_->duration();
+    ref_.has_forces = tp < plan_->duration();
     for (int leg = 0; leg < model::kNumFeet; ++leg) {
       ref_.foot_position[leg] = p.foot[leg];
       ref_.foot_velocity[leg] = p.foot_velocity[leg];
@@ -110,8 +196,10 @@ void WbcBehaviour::contacts(double t, const JointState& joints) {
   const double tau = t - t0_;
   std::array<bool, model::kNumFeet> planned_stance{true, true, true, true};
   std::array<double, model::kNumFeet> swing_s{};
-  if (motion_ == Motion::kPlan && plan_) {
-    const PlanSample& p = plan_->at(tau);
+  if (motion_ == Motion::kPlan && plan_ && tau < plan_delay_) {
+    plan_steps_schedule(tau, planned_stance, swing_s);
+  } else if (motion_ == Motion::kPlan && plan_) {
+    const PlanSample& p = plan_->at(tau - plan_delay_);
     for (int leg = 0; leg < model::kNumFeet; ++leg) {
       planned_stance[leg] = p.contact[leg];
       swing_s[leg] = p.swing_progress[leg];

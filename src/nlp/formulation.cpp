@@ -152,7 +152,15 @@ CostWeights default_costs() {
   return w;
 }
 
-ProblemSpec flat_spec() { return ProblemSpec{}; }
+ProblemSpec flat_spec() {
+  ProblemSpec s;
+  // The trot's swings are a whole slot (2.9 s / 7 = 0.41 s) long nominally; with +-0.1 s the
+  // solver shortens them to 0.21 s (more stance time for the forces) and the 0.5 m steps the
+  // 1.5 m task needs come out at 4-5 m/s foot speed, past the joints' velocity limits.
+  s.timing_window = 0.05;
+  s.box_half_z_max = 0.04;
+  return s;
+}
 
 ProblemSpec pallet_spec(terrain::TerrainKind env) {
   ProblemSpec s;
@@ -556,8 +564,11 @@ void Formulation::Impl::build() {
     int r = blocks[1].first;
     for (int k = 0; k < npts * kNumFeet; ++k) {
       for (int d = 0; d < 3; ++d, ++r) {
-        gl[r] = -robot.box_half[d];
-        gu[r] = robot.box_half[d];
+        const double half = d == 2 && spec.box_half_z_max > 0.0
+                                ? std::min(robot.box_half[d], spec.box_half_z_max)
+                                : robot.box_half[d];
+        gl[r] = -half;
+        gu[r] = half;
       }
     }
     for (int i = 0; i < blocks[2].count; ++i) {

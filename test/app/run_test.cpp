@@ -203,6 +203,18 @@ TEST(WbcScenarioTest, TrotsInPlaceForTenSecondsWithinThreeCentimetres) {
   expect_clean_loop(o);
 }
 
+TEST(WbcScenarioTest, TracksAnOptimizedFlatGroundTrotToTheGoal) {
+  const Output o = run_json("--scenario flat --task -1.5,0,0 --duration 9");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_NE(o.out.find("\"status\": \"converged\""), std::string::npos) << o.out;
+  EXPECT_LE(json_number(o.out, "goal_error_m"), 0.10) << o.out;
+  // It walked there: the base ends 1.5 m from where it stood.
+  EXPECT_NEAR(json_number(o.out, "base_drift_m"), 1.5, 0.1) << o.out;
+  EXPECT_EQ(json_value(o.out, "wbc_qp_failures"), "0");
+  EXPECT_EQ(json_value(o.out, "final_state"), "WBC");
+  expect_clean_loop(o);
+}
+
 TEST(WbcScenarioTest, RobotTargetRefusesTheWbcWithoutAnEstimator) {
   const Output o = run_stride("run --target robot --scenario sway");
   EXPECT_EQ(o.exit_code, 2);

@@ -15,7 +15,10 @@
 
 namespace stride::app {
 
-// kPlan: an optimized trajectory (a PlanTable given with set_plan), then hold its last pose.
+// kPlan: an optimized trajectory (a PlanTable given with set_plan), then hold its last pose. The
+// plan starts from its own footholds (the NLP's nominal stance), not from wherever the stand-up
+// left the feet: first each diagonal pair whose feet are off the plan's start footholds steps onto
+// them (base held, then eased onto the plan's start pose), and only then does the plan's clock run.
 enum class Motion : std::uint8_t { kStand, kSway, kTrotInPlace, kPlan };
 
 class PlanTable;
@@ -28,6 +31,10 @@ struct WbcBehaviourParams {
   double late_extension_m = 0.04;    // how far below the plan a late foot reaches for the ground
   double torque_residual_nm = 6.0;   // KFE torque beyond the WBC's that signals a touchdown
   double slip_joint_kd = 3.0;        // joint damping of a leg whose stance foot slips
+  // kPlan: a foot further than this (horizontally) from the plan's start foothold steps onto it
+  // before the plan starts (swing, stance and apex height as trot_swing_s, trot_stance_s and
+  // trot_height_m).
+  double plan_step_tolerance_m = 0.01;
 };
 
 enum class ContactPhase : std::uint8_t { kStance, kSwing, kLate };
@@ -60,6 +67,11 @@ class WbcBehaviour {
 
  private:
   void reference_at(double t);
+  // kPlan: the re-stance steps onto the plan's start footholds before its clock runs.
+  void plan_steps_reference(double tau);
+  // The step schedule at tau since start: planned stance and swing progress per foot.
+  void plan_steps_schedule(double tau, std::array<bool, model::kNumFeet>& stance,
+                           std::array<double, model::kNumFeet>& swing_s) const;
   void contacts(double t, const JointState& joints);
   model::ConfigVector q_of(const estimator::BaseState& base, const JointState& joints) const;
 
@@ -73,6 +85,11 @@ class WbcBehaviour {
   double t0_ = 0.0, yaw0_ = 0.0, height_ = 0.0;
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
   std::array<Eigen::Vector3d, model::kNumFeet> feet0_{};
+  // kPlan: the diagonal pairs (LF+RH, RF+LH) that step, in order, and the time until the plan's
+  // clock starts (all steps done).
+  std::array<int, 2> step_pairs_{};
+  int num_step_pairs_ = 0;
+  double plan_delay_ = 0.0;
   std::array<ContactPhase, model::kNumFeet> phase_{};
   std::array<double, model::kNumFeet> late_since_{};
   model::JointVector tau_cmd_ = model::JointVector::Zero();

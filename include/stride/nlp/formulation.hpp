@@ -87,6 +87,12 @@ struct ProblemSpec {
   double swing_clearance = 0.05;  // apex above both neighbouring footholds, m
   double stand_time = 0.3;        // all four feet down at the start and at the end, s
   double timing_window = 0.10;    // switch times within this of their nominal values, s
+                                  // (flat_spec: 0.05, see there)
+  // > 0: caps the kinematic box's z half extent (robot.box_half.z()). flat_spec: 0.04, so the box
+  // fits the legs' reach (0.25 m thigh + 0.32 m shank, contact point 0.47 m below the HFE axis at
+  // the nominal stance): with +-0.12 the plan raised the CoM until stance legs 0.2 m off the hip
+  // had to be longer than 0.57 m. The pallet walks keep the robot's box (they step up and down).
+  double box_half_z_max = 0.0;
 };
 
 // The flat-ground trot (14 steps, 3.5 s) and the pallet walk (16 steps, 5.5 s) of the paper.
