@@ -2,9 +2,14 @@
 # Debian 12 machine: they install what is missing (deps), build (Release, ccache, -j2), then act.
 BUILD ?= build
 JOBS ?= 2
-# Debian packages the build needs; `make deps` installs those that are missing.
+# Debian packages the build needs; `make deps` installs those that are missing. libatlas3-base:
+# Ipopt's MUMPS factorizes on whatever BLAS the alternatives select; measured on the flat and
+# pallet NLPs (stride plan, 3 runs each), ATLAS 20.6 ms per iteration against 22-24 ms for the
+# reference BLAS and 21-28 ms (noisy) for OpenBLAS serial, and Debian's alternatives prefer ATLAS
+# once it is installed.
 DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev \
-                libgtest-dev libgmock-dev libode-dev gnuplot-nox coinor-libipopt-dev
+                libgtest-dev libgmock-dev libode-dev gnuplot-nox coinor-libipopt-dev \
+                libatlas3-base
 
 .PHONY: all deps configure build test run bench check fuzz clean format
 
