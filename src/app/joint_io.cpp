@@ -49,32 +49,36 @@ JointIo::JointIo(const config::Board& board, const config::Calibration& calib, H
   }
 }
 
+void JointIo::handle(int b, const can_frame& frame, std::int64_t stamp) {
+  ++frames_rx_;
+  if (log_) log_->append(frame, stamp, bus_names_[b]);
+  if (schedules_[b].on_frame(frame, stamp) != can::FrameClass::kValid) return;
+  const int drive = schedules_[b].index_of(frame.data[0]);
+  const int j = bus_joints_[b][drive];
+  const can::MotorReply& r = schedules_[b].latest(drive).reply;
+  const JointMap& m = joints_[j];
+  state_.q[j] = m.sign * r.position + m.offset;
+  state_.qd[j] = m.sign * r.velocity;
+  state_.tau[j] = m.sign * r.torque;
+  state_.valid[j] = true;
+}
+
 void JointIo::receive() {
   ++tick_;
   can_frame frames[16];
   std::int64_t stamps[16];
   for (std::size_t b = 0; b < schedules_.size(); ++b) {
     can::Transport& bus = hw_.bus(static_cast<int>(b));
-    for (int budget = kRxBudget;; budget -= 16) {
-      if (budget <= 0) {
-        ++rx_budget_exhausted_;
-        break;
-      }
-      const int n = bus.receive(frames, stamps, 16);
-      for (int k = 0; k < n; ++k) {
-        ++frames_rx_;
-        if (log_) log_->append(frames[k], stamps[k], bus_names_[b]);
-        if (schedules_[b].on_frame(frames[k], stamps[k]) != can::FrameClass::kValid) continue;
-        const int drive = schedules_[b].index_of(frames[k].data[0]);
-        const int j = bus_joints_[b][drive];
-        const can::MotorReply& r = schedules_[b].latest(drive).reply;
-        const JointMap& m = joints_[j];
-        state_.q[j] = m.sign * r.position + m.offset;
-        state_.qd[j] = m.sign * r.velocity;
-        state_.tau[j] = m.sign * r.torque;
-        state_.valid[j] = true;
-      }
-      if (n < 16) break;
+    int n = 16;
+    for (int budget = kRxBudget; budget > 0 && n == 16; budget -= 16) {
+      n = bus.receive(frames, stamps, 16);
+      for (int k = 0; k < n; ++k) handle(static_cast<int>(b), frames[k], stamps[k]);
+    }
+    // The budget is spent and the last read was full: exhausted only if a frame is still
+    // waiting (that one is taken too; the rest waits for the next tick).
+    if (n == 16 && bus.receive(frames, stamps, 1) == 1) {
+      handle(static_cast<int>(b), frames[0], stamps[0]);
+      ++rx_budget_exhausted_;
     }
   }
   // In lockstep with the drives, every reply to the last tick's commands is in by now: close

@@ -156,6 +156,26 @@ TEST_F(JointIoTest, FramesOnAForeignIdAreNeverData) {
   EXPECT_EQ(io.counters().foreign_id, 1u);
 }
 
+// The receive budget bounds the tick's work: exactly the budget leaves nothing behind and is not
+// counted; more than the budget is counted and the rest waits, nothing lost.
+TEST_F(JointIoTest, ReceiveBudgetCountsOnlyWhenFramesAreLeftWaiting) {
+  LoopbackHardware hw;
+  JointIo io(board_, calib_, hw, nullptr);
+  can_frame junk{};
+  junk.can_id = 0x555;
+  junk.can_dlc = 8;
+  for (int k = 0; k < JointIo::kRxBudget; ++k) ASSERT_TRUE(hw.drive_side(0).send(junk));
+  io.receive();
+  EXPECT_EQ(io.counters().rx_budget_exhausted, 0u);
+  EXPECT_EQ(io.counters().frames_rx, static_cast<std::uint64_t>(JointIo::kRxBudget));
+  for (int k = 0; k < JointIo::kRxBudget + 5; ++k) ASSERT_TRUE(hw.drive_side(0).send(junk));
+  io.receive();
+  EXPECT_EQ(io.counters().rx_budget_exhausted, 1u);
+  io.receive();
+  EXPECT_EQ(io.counters().frames_rx, static_cast<std::uint64_t>(2 * JointIo::kRxBudget + 5))
+      << "every frame is read in the end";
+}
+
 class StandControllerTest : public JointIoTest {
  protected:
   void SetUp() override {

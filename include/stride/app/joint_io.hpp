@@ -74,6 +74,8 @@ class JointIo {
     double offset = 0.0;
   };
   void send_frame(int bus, const can_frame& frame);
+  // Counts, logs and classifies one received frame; a valid reply becomes joint state.
+  void handle(int bus, const can_frame& frame, std::int64_t stamp);
 
   Hardware& hw_;
   can::CandumpWriter* log_;
