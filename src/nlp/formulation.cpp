@@ -179,6 +179,8 @@ struct Formulation::Impl {
   int num_seg = 0;  // base segments
   int n = 0, m = 0;
   std::array<int, 4> counts{};
+  std::vector<VariableCategory> category;  // per variable
+  std::vector<int> var_node, var_slot;     // per variable: node and slot, or -1 (a time)
 
   // Nodes: 6 slots (value xyz, rate xyz); a slot is a variable (var >= 0) or a constant.
   std::vector<int> node_var;
@@ -519,6 +521,21 @@ void Formulation::Impl::build() {
     ph.back().t1 = end_time;
   }
   counts[3] = n - counts[0] - counts[1] - counts[2];
+  category.assign(n, VariableCategory::kTiming);
+  var_node.assign(n, -1);
+  var_slot.assign(n, -1);
+  for (size_t i = 0; i < node_var.size(); ++i) {
+    const int v = node_var[i];
+    if (v < 0) continue;
+    var_node[v] = static_cast<int>(i / 6);
+    var_slot[v] = static_cast<int>(i % 6);
+    category[v] = v < counts[0] ? VariableCategory::kBaseLinear
+                  : v < counts[0] + counts[1] ? VariableCategory::kFoot
+                                              : VariableCategory::kForce;
+  }
+  for (int id : base_ang) {
+    for (int k = 0; k < 6; ++k) category[slot(id, k)] = VariableCategory::kBaseAngular;
+  }
 
   // Variable bounds (the task's are set in set_task).
   xl = Eigen::VectorXd::Constant(n, -kInf);
@@ -942,6 +959,110 @@ int Formulation::num_variables() const { return impl_->n; }
 int Formulation::num_constraints() const { return impl_->m; }
 int Formulation::jacobian_nonzeros() const { return static_cast<int>(impl_->cols.size()); }
 std::array<int, 4> Formulation::variable_counts() const { return impl_->counts; }
+const std::vector<VariableCategory>& Formulation::variable_categories() const {
+  return impl_->category;
+}
+
+const char* category_name(VariableCategory c) {
+  switch (c) {
+    case VariableCategory::kBaseLinear:
+      return "base_linear";
+    case VariableCategory::kBaseAngular:
+      return "base_angular";
+    case VariableCategory::kFoot:
+      return "feet";
+    case VariableCategory::kForce:
+      return "forces";
+    case VariableCategory::kTiming:
+      return "timing";
+  }
+  return "?";
+}
+
+std::uint64_t Formulation::layout_hash() const {
+  const Impl& s = *impl_;
+  std::uint64_t h = 14695981039346656037ull;  // FNV-1a, 64 bit
+  auto mix = [&h](std::int64_t v) {
+    for (int b = 0; b < 8; ++b) {
+      h ^= static_cast<std::uint64_t>(v >> (8 * b)) & 0xffu;
+      h *= 1099511628211ull;
+    }
+  };
+  auto mix_real = [&mix](double v) { mix(std::llround(v * 1e6)); };
+  mix(static_cast<int>(s.spec.gait));
+  mix(static_cast<int>(s.spec.env));
+  mix(static_cast<int>(s.spec.variant));
+  mix(s.spec.steps);
+  mix_real(s.spec.horizon);
+  mix_real(s.spec.dt);
+  mix_real(s.spec.stand_time);
+  mix_real(s.spec.timing_window);
+  mix(s.n);
+  mix(s.m);
+  for (int v = 0; v < s.n; ++v) {
+    mix(static_cast<int>(s.category[v]));
+    mix(s.var_slot[v]);
+  }
+  return h;
+}
+
+int Formulation::snap_footholds(Eigen::Ref<Eigen::VectorXd> x, double margin) const {
+  const Impl& s = *impl_;
+  if (s.map.kind() == terrain::TerrainKind::kFlat) return 0;
+  int moved = 0;
+  for (int id : s.stance_nodes) {
+    const int vx = s.slot(id, 0), vy = s.slot(id, 1), vz = s.slot(id, 2);
+    const Eigen::Vector2d p(x[vx], x[vy]);
+    const double d = s.map.edge_distance(p.x(), p.y());
+    // Off the edges and on the terrain already; or too far from any edge to have blended levels.
+    if (d > 0.2 || (d >= margin && std::abs(s.map.height(p.x(), p.y()) - x[vz]) < 0.02)) continue;
+    const Eigen::Vector2d n = s.map.nearest_edge_normal(p.x(), p.y());
+    double best = kInf, best_step = 0.0;
+    for (int k = -40; k <= 40; ++k) {  // +-0.2 m in 5 mm steps
+      const double step = 0.005 * k;
+      const Eigen::Vector2d q = p + step * n;
+      if (s.map.edge_distance(q.x(), q.y()) < margin) continue;
+      const double score = std::abs(s.map.height(q.x(), q.y()) - x[vz]) + 1e-3 * std::abs(step);
+      if (score < best) {
+        best = score;
+        best_step = step;
+      }
+    }
+    if (best == kInf) continue;
+    const Eigen::Vector2d q = p + best_step * n;
+    x[vx] = q.x();
+    x[vy] = q.y();
+    x[vz] = s.map.smooth_height(q.x(), q.y());
+    ++moved;
+  }
+  return moved;
+}
+
+void Formulation::transform(Eigen::Ref<Eigen::VectorXd> x, double dx, double dy, double yaw) const {
+  const Impl& s = *impl_;
+  const double c = std::cos(yaw), sn = std::sin(yaw);
+  for (int v = 0; v < s.n; ++v) {
+    const int k = s.var_slot[v];
+    // Act once per (x, y) pair: at the x slot of a position or a rate; z slots, timing and the
+    // Euler angles other than yaw are unchanged by a rotation about z.
+    if (k < 0) continue;
+    if (s.category[v] == VariableCategory::kBaseAngular) {
+      if (k == 2) x[v] += yaw;
+      continue;
+    }
+    if (k != 0 && k != 3) continue;
+    const int vy = s.slot(s.var_node[v], k + 1);
+    if (vy < 0) continue;  // not a pair (does not occur: x and y are variables together)
+    const double a = x[v], b = x[vy];
+    x[v] = c * a - sn * b;
+    x[vy] = sn * a + c * b;
+    // Forces and rates rotate only; positions also move.
+    if (k == 0 && s.category[v] != VariableCategory::kForce) {
+      x[v] += dx;
+      x[vy] += dy;
+    }
+  }
+}
 const std::vector<Block>& Formulation::constraint_blocks() const { return impl_->blocks; }
 const Task& Formulation::task() const { return impl_->task; }
 const Eigen::VectorXd& Formulation::x_lower() const { return impl_->xl; }

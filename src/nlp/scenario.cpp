@@ -20,6 +20,15 @@ void check(const char* what, double v, double lo, double hi) {
 
 }  // namespace
 
+ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs) {
+  ProblemSpec spec = env == terrain::TerrainKind::kFlat ? flat_spec() : pallet_spec(env);
+  if (costs) {
+    spec.costs = default_costs();
+    if (env == terrain::TerrainKind::kFlat) spec.costs.edge = 0.0;
+  }
+  return spec;
+}
+
 double pallet_goal_u(terrain::TerrainKind env) {
   return env == terrain::TerrainKind::kDoublePallet ? 0.25 : 0.0;
 }

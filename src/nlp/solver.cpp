@@ -62,9 +62,15 @@ namespace {
 
 class Adapter : public Ipopt::TNLP {
  public:
-  Adapter(Formulation& nlp, double tol)
+  Adapter(Formulation& nlp, double tol, int max_iter)
       : nlp_(nlp), x0_(nlp.num_variables()), x_(nlp.num_variables()),
-        best_x_(nlp.num_variables()), g_(nlp.num_constraints()), tol_(tol) {}
+        best_x_(nlp.num_variables()), g_(nlp.num_constraints()), tol_(tol) {
+    trace_violation_.reserve(max_iter + 2);
+    trace_cost_.reserve(max_iter + 2);
+  }
+  const std::vector<double>& trace_violation() const { return trace_violation_; }
+  const std::vector<double>& trace_cost() const { return trace_cost_; }
+  void set_stop_when_feasible(bool stop) { stop_when_feasible_ = stop; }
 
   Eigen::VectorXd& x0() { return x0_; }
   const Eigen::VectorXd& x() const { return x_; }
@@ -75,6 +81,9 @@ class Adapter : public Ipopt::TNLP {
     iteration_offset_ = 0;
     objective_ = 0.0;
     best_cost_ = std::numeric_limits<double>::infinity();
+    trace_violation_.clear();
+    trace_cost_.clear();
+    last_violation_ = last_cost_ = std::numeric_limits<double>::infinity();
   }
   // Phase 1 (feasibility) has no objective; phase 2 counts its iterations after phase 1's.
   void set_phase(bool with_cost) {
@@ -129,33 +138,61 @@ class Adapter : public Ipopt::TNLP {
     if (init_x) std::copy_n(x0_.data(), n, x);
     return true;
   }
-  bool eval_f(Ipopt::Index, const Ipopt::Number* x, bool, Ipopt::Number& f) override {
-    f = with_cost_ ? nlp_.cost(x) : 0.0;
+  bool eval_f(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number& f) override {
+    if (proximity_weight_ > 0.0) {
+      f = 0.0;
+      for (int i = 0; i < n; ++i) {
+        const double d = x_scale_[i] * (x[i] - x0_[i]);
+        f += 0.5 * proximity_weight_ * d * d;
+      }
+      if (has_costs_ && proximity_cost_weight_ > 0.0) f += proximity_cost_weight_ * nlp_.cost(x);
+    } else {
+      f = with_cost_ ? nlp_.cost(x) : 0.0;
+    }
     return std::isfinite(f);
   }
   bool eval_grad_f(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number* g) override {
-    if (with_cost_) {
+    if (proximity_weight_ > 0.0) {
+      if (has_costs_ && proximity_cost_weight_ > 0.0) {
+        nlp_.cost_gradient(x, g);
+        for (int i = 0; i < n; ++i) g[i] *= proximity_cost_weight_;
+      } else {
+        std::fill(g, g + n, 0.0);
+      }
+      for (int i = 0; i < n; ++i) g[i] += proximity_weight_ * x_scale_[i] * x_scale_[i] * (x[i] - x0_[i]);
+    } else if (with_cost_) {
       nlp_.cost_gradient(x, g);
     } else {
       std::fill(g, g + n, 0.0);
     }
     return true;
   }
+  // Projection objective: the scaled squared distance from the starting point (0: off) plus
+  // cost_weight times the problem's costs.
+  void set_proximity(double weight, double cost_weight) {
+    proximity_weight_ = weight;
+    proximity_cost_weight_ = cost_weight;
+    if (weight > 0.0 && x_scale_.size() != x0_.size()) {
+      x_scale_.resize(x0_.size());
+      std::vector<double> gs(nlp_.num_constraints());
+      nlp_.scaling(x_scale_.data(), gs.data());
+    }
+  }
   bool eval_g(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
     nlp_.constraints(x, g);
-    if (with_cost_) {
-      const Eigen::VectorXd &gl = nlp_.g_lower(), &gu = nlp_.g_upper();
-      const Eigen::VectorXd &xl = nlp_.x_lower(), &xu = nlp_.x_upper();
-      double v = 0.0;
-      for (int i = 0; i < m && v <= tol_; ++i) v = std::max({v, gl[i] - g[i], g[i] - gu[i]});
-      for (int i = 0; i < n && v <= tol_; ++i) v = std::max({v, xl[i] - x[i], x[i] - xu[i]});
-      if (v <= tol_) {
-        const double c = nlp_.cost(x);
-        if (c < best_cost_) {
-          best_cost_ = c;
-          std::copy_n(x, n, best_x_.data());
-        }
-      }
+    // The violation and cost of every evaluated point: the last one before an iteration's
+    // callback is the accepted iterate (the trace); feasible ones in the costed phase are plans.
+    const Eigen::VectorXd &gl = nlp_.g_lower(), &gu = nlp_.g_upper();
+    const Eigen::VectorXd &xl = nlp_.x_lower(), &xu = nlp_.x_upper();
+    double v = 0.0;
+    for (int i = 0; i < m; ++i) v = std::max({v, gl[i] - g[i], g[i] - gu[i]});
+    for (int i = 0; i < n; ++i) v = std::max({v, xl[i] - x[i], x[i] - xu[i]});
+    const double c = has_costs_ ? nlp_.cost(x) : 0.0;
+    last_violation_ = v;
+    last_cost_ = c;
+    if (with_cost_ && v <= tol_ && c < best_cost_) {
+      best_cost_ = c;
+      std::copy_n(x, n, best_x_.data());
     }
     return true;
   }
@@ -176,7 +213,12 @@ class Adapter : public Ipopt::TNLP {
     if (iteration_offset_ + iter == 1) t_first_ = t;
     t_last_ = t;
     iterations_ = iteration_offset_ + iter;
-    return true;
+    // Iteration 0 of a later phase is the previous phase's last iterate: overwrite it.
+    trace_violation_.resize(iterations_ + 1, last_violation_);
+    trace_cost_.resize(iterations_ + 1, last_cost_);
+    trace_violation_[iterations_] = last_violation_;
+    trace_cost_[iterations_] = last_cost_;
+    return !(stop_when_feasible_ && last_violation_ <= tol_);
   }
   void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
                          const Ipopt::Number*, const Ipopt::Number*, Ipopt::Index,
@@ -197,6 +239,12 @@ class Adapter : public Ipopt::TNLP {
   Eigen::VectorXd best_x_;
   std::vector<double> g_;
   double best_cost_ = 0.0, tol_ = 1e-4;
+  bool has_costs_ = nlp_.spec().costs.any();
+  bool stop_when_feasible_ = false;
+  double proximity_weight_ = 0.0, proximity_cost_weight_ = 0.0;
+  Eigen::VectorXd x_scale_;
+  double last_violation_ = 0.0, last_cost_ = 0.0;
+  std::vector<double> trace_violation_, trace_cost_;
 };
 
 }  // namespace
@@ -232,7 +280,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   if (s.app->Initialize() != Ipopt::Solve_Succeeded) {
     throw std::runtime_error("nlp: Ipopt failed to initialize");
   }
-  s.adapter = new Adapter(nlp, options.constraint_tol);
+  s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());
 }
 
@@ -243,8 +291,11 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   Adapter& a = *s.adapter;
   Ipopt::OptionsList& o = *s.app->Options();
   const bool costs = s.nlp.spec().costs.any();
-  const bool two_phase = costs && s.options.two_phase;
+  const bool project = s.options.project_only;
+  const bool two_phase = costs && s.options.two_phase && !project;
   a.x0() = x0;
+  a.set_stop_when_feasible(project);
+  a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);
   a.start_clock();
   Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);
   // Phase 1: feasibility only (no objective), which the limited-memory method solves in a few
@@ -255,7 +306,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // reduction. The result is the cheapest feasible point of the three phases (phase 2's trial points
   // included): feasible to the tolerance with the cost reduced, not a certified optimum.
   o.SetIntegerValue("max_iter", s.options.max_iter);
-  a.set_phase(!two_phase);
+  a.set_phase(!two_phase && !project);
   Ipopt::ApplicationReturnStatus rs = s.app->OptimizeTNLP(tnlp);
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
@@ -279,9 +330,15 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   r.first_iter_ms = r.iterations > 0 ? (s.adapter->t_first() - s.adapter->t_start()) / 1e6 : r.solve_ms;
   r.mean_iter_ms = r.iterations > 0 ? r.solve_ms / r.iterations : r.solve_ms;
   r.x = a.x();
+  r.trace_violation = a.trace_violation();
+  r.trace_cost = a.trace_cost();
   r.cost = s.nlp.cost(r.x.data());
   r.max_violation = s.nlp.max_violation(r.x.data());
-  if (costs && a.has_best() && (r.max_violation > s.options.constraint_tol || a.best_cost() < r.cost)) {
+  if (project && r.ipopt_status == Ipopt::User_Requested_Stop &&
+      r.max_violation <= s.options.constraint_tol) {
+    r.status = SolveStatus::kConverged;  // stopped at the first feasible iterate, as asked
+  }
+  if (costs && !project && a.has_best() && (r.max_violation > s.options.constraint_tol || a.best_cost() < r.cost)) {
     r.x = a.best_x();
     r.cost = s.nlp.cost(r.x.data());
     r.max_violation = s.nlp.max_violation(r.x.data());
@@ -291,7 +348,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
     r.status = SolveStatus::kInfeasible;
   }
   if (r.status == SolveStatus::kMaxIter && r.max_violation <= s.options.constraint_tol &&
-      !s.nlp.spec().costs.any()) {
+      (!s.nlp.spec().costs.any() || project)) {
     r.status = SolveStatus::kConverged;  // a feasibility problem is solved when it is feasible
   }
   double fmax = 0.0;

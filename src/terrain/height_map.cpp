@@ -140,6 +140,23 @@ double HeightMap::edge_distance(double x, double y) const {
   return best;
 }
 
+Eigen::Vector2d HeightMap::nearest_edge_normal(double x, double y) const {
+  const Eigen::Vector2d p = to_pallet(x, y);
+  double best = std::numeric_limits<double>::infinity();
+  Eigen::Vector2d n = Eigen::Vector2d::Zero();
+  for (int i = 0; i < num_edges_; ++i) {
+    const Edge& e = edges_[i];
+    const double along = std::clamp((p - e.a).dot(e.t), 0.0, e.length);
+    const double d = (p - (e.a + along * e.t)).norm();
+    if (d < best) {
+      best = d;
+      n = e.n;
+    }
+  }
+  // Rotate the pallet-frame normal into the world.
+  return Eigen::Vector2d(c_ * n.x() - s_ * n.y(), s_ * n.x() + c_ * n.y());
+}
+
 double HeightMap::edge_penalty(double x, double y, double sigma, Eigen::Vector2d* grad) const {
   const Eigen::Vector2d p = to_pallet(x, y);
   double total = 0.0;

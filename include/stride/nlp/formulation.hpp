@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -33,6 +34,10 @@ namespace stride::nlp {
 inline constexpr int kNumFeet = 4;  // LF, RF, LH, RH
 
 enum class Gait { kTrot, kWalk };
+// What a variable is, for the learned initializer's loss weights and reports.
+enum class VariableCategory : std::uint8_t { kBaseLinear, kBaseAngular, kFoot, kForce, kTiming };
+inline constexpr int kNumCategories = 5;
+const char* category_name(VariableCategory category);  // "base_linear", ..., "timing"
 enum class Variant { kFull, kFixPhases, kFixFeet };  // full; phases fixed; phases and feet fixed
 
 const char* gait_name(Gait gait);
@@ -136,6 +141,21 @@ class Formulation {
   // Variables by category: base, feet, forces, timing.
   std::array<int, 4> variable_counts() const;
   const std::vector<Block>& constraint_blocks() const;
+  const std::vector<VariableCategory>& variable_categories() const;
+  // A fingerprint of the variable layout (spec fields that shape it, every variable's category
+  // and node slot, the constraint count): learned weights carry it, and a mismatch means they were
+  // trained for another problem. Independent of the task and of the cost weights.
+  std::uint64_t layout_hash() const;
+  // Moves a point of this problem rigidly in the world: rotates by yaw about z and then
+  // translates by (dx, dy): positions, velocities, footholds and forces rotate, yaw adds. The
+  // learned initializer predicts in the pallet's frame and is moved to the pallet's pose with it.
+  void transform(Eigen::Ref<Eigen::VectorXd> x, double dx, double dy, double yaw) const;
+  // Moves every variable stance foothold closer than `margin` to a step edge, or within 0.2 m of
+  // one and more than 2 cm above or below the terrain, across the edge
+  // normal to the nearest spot at least `margin` from any edge whose terrain height is closest to
+  // the foothold's own z (so z says which level it meant), and puts it on the terrain there. A
+  // regression's guess blends the two sides of an edge; this picks one. Returns how many moved.
+  int snap_footholds(Eigen::Ref<Eigen::VectorXd> x, double margin) const;
 
   // New start and goal: moves the bounds of the initial and final state (and in kFixFeet the
   // fixed footholds). Does not allocate.

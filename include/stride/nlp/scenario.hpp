@@ -22,6 +22,10 @@ inline constexpr double kMaxYaw = 0.5235987755982988;  // 30 deg
 Task scenario_task(terrain::TerrainKind env, const Eigen::Vector3d& xyyaw,
                    const terrain::PalletPose& pallet);
 
+// The problem `stride plan` solves for env: the flat trot or the pallet walk, full variant, with
+// the default costs (no edge cost on flat ground, which has no edges) or none.
+ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs);
+
 // The goal's position along the pallet's x, in the pallet frame.
 double pallet_goal_u(terrain::TerrainKind env);
 

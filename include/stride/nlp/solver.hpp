@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <vector>
 
 #include "stride/nlp/formulation.hpp"
 
@@ -25,6 +26,18 @@ struct SolverOptions {
   // there (solver.cpp says why), sharing max_iter; the last phase gets polish_iterations of them.
   bool two_phase = true;
   int polish_iterations = 15;
+  // Stop at the first iterate feasible to constraint_tol, with the costs off: the projection of a
+  // good guess (the learned initializer's) onto the constraints. Overrides two_phase.
+  bool project_only = false;
+  // The projection's objective: proximity_weight/2 times the squared distance from the guess in
+  // the solver's scaled units (forces in quarter weights), so the projection is the nearest
+  // feasible point and keeps what the guess got right; 0: no objective (any feasible point).
+  double proximity_weight = 1.0;
+  // Plus this times the problem's costs: the distance alone lets the projection slide a foothold
+  // onto a step edge (where the smoothed terrain meets any height) or roughen the forces; a little
+  // of the costs keeps what they were fitted for (measured on the single pallet: edge cost 98 ->
+  // 0.2..2, plan cost 105 -> 6..10 at 0.01; lower costs but 2-3 times the iterations at 1.0).
+  double projection_cost_weight = 0.03;
   int print_level = 0;
   double max_cpu_s = 30.0;
 };
@@ -40,6 +53,10 @@ struct SolveResult {
   double max_violation = 0.0;
   double max_force_n = 0.0;    // largest force node magnitude
   Eigen::VectorXd x;           // the last iterate (the solution when converged)
+  // Per iteration k = 0..iterations (k = 0: the starting point, after Ipopt's bound push): the
+  // largest constraint or bound violation of the iterate and its cost (the problem's costs,
+  // whatever the phase optimizes). The learned-initializer statistics read convergence from it.
+  std::vector<double> trace_violation, trace_cost;
 };
 
 class Solver {

@@ -54,6 +54,8 @@ class HeightMap {
   Eigen::Vector3d normal(double x, double y) const;
   // Horizontal distance to the nearest step edge (infinity on flat ground).
   double edge_distance(double x, double y) const;
+  // World-frame unit normal (horizontal) of the nearest step edge; zero on flat ground.
+  Eigen::Vector2d nearest_edge_normal(double x, double y) const;
   // Sum over the step edges of exp(-d^2 / (2 sigma^2)), d the perpendicular distance to the edge,
   // faded out (by a logistic of width sigma) beyond the edge's ends; gradient if asked.
   double edge_penalty(double x, double y, double sigma, Eigen::Vector2d* grad = nullptr) const;
