@@ -54,6 +54,17 @@ stride_module(model DEPS stride_config Eigen3::Eigen)
 stride_module(can DEPS stride_core)
 stride_module(terrain DEPS stride_core Eigen3::Eigen)
 stride_module(nlp DEPS stride_terrain stride_model stride_core PRIVATE_DEPS PkgConfig::IPOPT)
+stride_module(learn DEPS stride_nlp stride_core Eigen3::Eigen)
+# Trained initializers: weights/<gait>_<terrain>.bin become arrays in the executable at build time
+# (CONVENTIONS 7); nothing generated is checked in.
+file(GLOB STRIDE_WEIGHTS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/weights/*.bin)
+set(STRIDE_EMBEDDED ${CMAKE_BINARY_DIR}/generated/embedded_weights.cpp)
+add_custom_command(OUTPUT ${STRIDE_EMBEDDED}
+  COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_SOURCE_DIR}/weights -DOUT=${STRIDE_EMBEDDED}
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_weights.cmake
+  DEPENDS ${STRIDE_WEIGHTS} ${CMAKE_SOURCE_DIR}/cmake/embed_weights.cmake
+  COMMENT "Embedding weights/*.bin" VERBATIM)
+target_sources(stride_learn PRIVATE ${STRIDE_EMBEDDED})
 stride_module(wbc DEPS stride_model stride_core PRIVATE_DEPS PkgConfig::IPOPT)
 # The ODE simulation target lives in sim/ (one more board, as flight firmware has it), headers in
 # include/stride/sim/. Same URDF, same CAN frames on loopback buses.
@@ -62,7 +73,7 @@ add_library(stride_sim STATIC ${sim_srcs})
 target_include_directories(stride_sim PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(stride_sim PUBLIC stride_model stride_config stride_can stride_core PRIVATE PkgConfig::ODE)
 
-stride_module(app DEPS stride_nlp stride_wbc stride_sim stride_model stride_config stride_can stride_core)
+stride_module(app DEPS stride_learn stride_nlp stride_wbc stride_sim stride_model stride_config stride_can stride_core)
 
 # Allocation counting replaces global operator new/delete and interposes malloc, so it lives in an
 # object library linked only where counting is wanted: the executable (run reports) and the tests.

@@ -1,0 +1,63 @@
+// Offline trainer of an Mlp (mlp.hpp): normalization from the data, Adam on mini-batches, early
+// stopping on a held-out split. Used by the training tool, never on the robot.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "stride/learn/mlp.hpp"
+
+namespace stride::learn {
+
+struct FitOptions {
+  std::vector<int> hidden = {256, 256};
+  Activation activation = Activation::kTanh;
+  int max_epochs = 3000;
+  int batch = 64;
+  double learning_rate = 1e-3;  // Adam
+  double weight_decay = 0.0;    // L2 on weights (not biases): adds weight_decay * W to the gradient
+  double holdout = 0.15;        // fraction of rows held out for early stopping, in (0, 0.5]
+  int patience = 150;           // epochs without validation improvement before stopping
+  std::uint64_t seed = 1;
+  // An output column whose training std is <= min_std is constant (a fixed NLP variable): its
+  // output row is zero and never trained, so the net predicts exactly float(out_mean) for it, and
+  // its stored std is min_std. Inputs with std <= min_std are only centred (stored std 1).
+  double min_std = 1e-6;
+  // Per output column (empty: none): the normalization's std is at least this, so a column that
+  // varies by less than what matters physically (a foot's height on flat ground: 1e-9 m of
+  // solver noise) is measured in units of what matters, and its noise does not dominate the loss.
+  Eigen::VectorXd output_std_floor;
+};
+
+struct FitReport {
+  int epochs = 0;      // epochs run (1-based count; 0 if there was nothing to train)
+  int best_epoch = 0;  // epoch whose weights were kept (1-based)
+  // Losses of the best epoch: weighted mean squared error of the normalized outputs (see fit()).
+  double train_loss = 0, validation_loss = 0;
+  int train_rows = 0, validation_rows = 0;
+  std::vector<double> train_curve, validation_curve;  // one entry per epoch
+};
+
+// inputs: n x d_in (rows = samples); outputs: n x d_out; output_weight: d_out weights >= 0, not all
+// zero. The loss of a sample is sum_j w_j e_j^2 / sum_j w_j over the non-constant columns, e_j the
+// error of normalized output j, so weighting a column group up trades accuracy elsewhere for it
+// without changing the loss scale. The training loss of an epoch is the mean over its mini-batches
+// (taken while training); the validation loss is evaluated after the epoch.
+//
+// Rows are split at random (from the seed) into training and validation; the normalization (mean
+// and std per column) comes from the training rows. Weights start Xavier-uniform (tanh layers and
+// the linear output layer) or He-uniform (relu layers), biases zero; Adam (beta 0.9, 0.999) on
+// mini-batches reshuffled every epoch; the weights of the best validation epoch are returned.
+// Deterministic given the seed: the same inputs and options give bit-identical weights on the same
+// machine. progress (may be empty) is called once per epoch with (epoch, train_loss,
+// validation_loss).
+//
+// Throws std::invalid_argument for bad arguments (row counts differ, fewer than 8 rows, weights of
+// the wrong size, negative or all zero, non-finite data, options out of range).
+Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
+        const Eigen::VectorXd& output_weight, const FitOptions& options, FitReport* report,
+        const std::function<void(int, double, double)>& progress);
+
+}  // namespace stride::learn

@@ -1,0 +1,53 @@
+// The learned initializer of the paper's section IV on the planner: the task (the command line's
+// X, Y, YAW) through the MLP to a whole initial guess of the NLP, in the pallet's frame, moved to
+// the pallet's pose, clamped into the bounds of the current task.
+//
+// The network is tied to one problem layout: its file carries the Formulation's layout hash, and
+// constructing an initializer for a problem with another layout is an error naming the file.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+
+#include "stride/learn/mlp.hpp"
+#include "stride/nlp/formulation.hpp"
+#include "stride/terrain/height_map.hpp"
+
+namespace stride::learn {
+
+inline constexpr int kTaskInputs = 3;  // X, Y, YAW as stride plan --task reads them
+// Footholds of a guess closer than this to a step edge are moved off it (see guess()): the edge
+// cost (weight 100, sigma 3 cm) is 2.8 there, 41 at 4 cm.
+inline constexpr double kEdgeMargin = 0.08;
+// The pallet pose the training data are generated at; guesses are moved from there.
+inline constexpr terrain::PalletPose kCanonicalPallet{0.0, 0.0, 0.0};
+
+// "<gait>_<terrain>": trot_flat, walk_single_pallet, walk_double_pallet.
+std::string weights_name(const nlp::ProblemSpec& spec);
+
+class LearnedInitializer {
+ public:
+  // Throws std::runtime_error naming origin when the network's inputs, outputs or layout hash do
+  // not match the problem.
+  LearnedInitializer(Mlp mlp, const nlp::Formulation& nlp, std::string origin);
+  // The weights built into this executable for the problem (weights/<weights_name>.bin); throws
+  // when there are none, naming the file and how to make it.
+  static LearnedInitializer embedded(const nlp::Formulation& nlp);
+  // From a file (stride train fit / cycle output).
+  static LearnedInitializer from_file(const std::string& path, const nlp::Formulation& nlp);
+
+  // The guess for the problem's current task (set_task first), which came from the command-line
+  // triple `task` and the pallet pose. Allocates nothing.
+  void guess(const Eigen::Vector3d& task, const terrain::PalletPose& pallet,
+             Eigen::Ref<Eigen::VectorXd> x) const;
+
+  const std::string& origin() const { return origin_; }
+  const Mlp& mlp() const { return mlp_; }
+
+ private:
+  Mlp mlp_;
+  const nlp::Formulation* nlp_;
+  std::string origin_;
+};
+
+}  // namespace stride::learn

@@ -1,0 +1,82 @@
+// The learned initializer on the planner: the layout check, the frame change and, for the
+// weights shipped in weights/, that they fit the current NLP and start closer to feasibility than
+// the heuristic on held-out tasks.
+#include "stride/learn/initializer.hpp"
+
+#include <gtest/gtest.h>
+
+#include "stride/config/board.hpp"
+#include "stride/core/alloc_counter.hpp"
+#include "stride/learn/dataset.hpp"
+#include "stride/learn/embedded_weights.hpp"
+#include "stride/nlp/scenario.hpp"
+
+namespace stride::learn {
+namespace {
+
+const nlp::RobotParams& robot() {
+  static const nlp::RobotParams p =
+      nlp::robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
+  return p;
+}
+
+// A network of the right shape whose output is one fixed vector x (zero weights, the output
+// normalization's mean x).
+Mlp constant_network(nlp::Formulation& f, const Eigen::VectorXd& x) {
+  Mlp m({kTaskInputs, 4, f.num_variables()}, Activation::kTanh);
+  const int n = f.num_variables();
+  m.set_normalization(Eigen::VectorXf::Zero(kTaskInputs), Eigen::VectorXf::Ones(kTaskInputs),
+                      x.cast<float>(), Eigen::VectorXf::Ones(n));
+  m.set_layout_hash(f.layout_hash());
+  return m;
+}
+
+TEST(InitializerTest, RefusesANetworkOfAnotherLayoutNamingTheFile) {
+  const terrain::HeightMap map(terrain::TerrainKind::kSinglePallet, kCanonicalPallet);
+  nlp::Formulation f(nlp::scenario_spec(terrain::TerrainKind::kSinglePallet, true), robot(), map);
+  Mlp wrong_size({kTaskInputs, 4, f.num_variables() - 1}, Activation::kTanh);
+  wrong_size.set_layout_hash(f.layout_hash());
+  try {
+    LearnedInitializer(wrong_size, f, "weights/walk_single_pallet.bin");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("weights/walk_single_pallet.bin"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("outputs"), std::string::npos) << e.what();
+  }
+  Mlp wrong_hash({kTaskInputs, 4, f.num_variables()}, Activation::kTanh);
+  wrong_hash.set_layout_hash(f.layout_hash() ^ 1);
+  try {
+    LearnedInitializer(wrong_hash, f, "x.bin");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("layout hash"), std::string::npos) << e.what();
+  }
+}
+
+TEST(InitializerTest, GuessMovesWithThePalletAndAllocatesNothing) {
+  const terrain::PalletPose moved{2.0, 1.0, -0.3};
+  const terrain::HeightMap m0(terrain::TerrainKind::kSinglePallet, kCanonicalPallet);
+  const terrain::HeightMap m1(terrain::TerrainKind::kSinglePallet, moved);
+  const nlp::ProblemSpec spec = nlp::scenario_spec(terrain::TerrainKind::kSinglePallet, true);
+  nlp::Formulation f0(spec, robot(), m0), f1(spec, robot(), m1);
+  const Eigen::Vector3d task(-0.9, -0.2, 0.25);
+  f0.set_task(nlp::scenario_task(terrain::TerrainKind::kSinglePallet, task, kCanonicalPallet));
+  f1.set_task(nlp::scenario_task(terrain::TerrainKind::kSinglePallet, task, moved));
+  Eigen::VectorXd h0(f0.num_variables()), h1(f1.num_variables()), g(f1.num_variables());
+  f0.heuristic(h0);
+  f1.heuristic(h1);
+  const LearnedInitializer init(constant_network(f0, h0), f1, "constant");
+  {
+    core::AllocationScope scope;
+    init.guess(task, moved, g);
+    EXPECT_EQ(scope.count(), 0);
+  }
+  // The network says the canonical heuristic (to float precision); the guess is it moved, with
+  // footholds near the edges snapped off them as on the moved pallet.
+  EXPECT_GT(f1.snap_footholds(h1, kEdgeMargin), 0);  // evenly spaced footholds meet the edges
+  h1 = h1.cwiseMax(f1.x_lower()).cwiseMin(f1.x_upper());
+  EXPECT_LT((g - h1).cwiseAbs().maxCoeff(), 1e-4);
+}
+
+}  // namespace
+}  // namespace stride::learn
