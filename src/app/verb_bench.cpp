@@ -17,6 +17,10 @@
 #include "stride/app/protocol_ranges.hpp"
 #include "stride/can/protocol.hpp"
 #include "stride/wbc/whole_body_controller.hpp"
+#include "stride/learn/dataset.hpp"
+#include "stride/learn/embedded_weights.hpp"
+#include "stride/learn/initializer.hpp"
+#include "stride/nlp/scenario.hpp"
 
 namespace stride::app {
 namespace {
@@ -252,14 +256,92 @@ int bench_wbc(const Args& args) {
   return sink == 12345.678 ? 3 : 0;
 }
 
+// The learned initializer's inference (task -> whole NLP guess, frame change and bounds) per
+// shipped network; with no weights built in, a network of the shipped shape with random weights.
+int bench_mlp(const Args& args) {
+  const config::Board board = config::load_board(resolve_data_path(args.get("board")));
+  const nlp::RobotParams robot = nlp::robot_params_from_board(board);
+  const int samples = static_cast<int>(args.get_int("samples", 100, 10'000'000));
+  const core::RtResult rt_result = as_control_thread(board, !args.flag_set("json"));
+  std::vector<Row> rows;
+  std::vector<std::string> shapes;
+  double sink = 0.0;
+  for (auto env : {terrain::TerrainKind::kFlat, terrain::TerrainKind::kSinglePallet, terrain::TerrainKind::kDoublePallet}) {
+    const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+    const terrain::HeightMap map(env, pallet);
+    nlp::Formulation f(nlp::scenario_spec(env, true), robot, map);
+    const std::string name = learn::weights_name(f.spec());
+    learn::Mlp mlp;
+    bool shipped = false;
+    for (const learn::EmbeddedWeights& w : learn::embedded_weights()) {
+      if (name == w.name) {
+        mlp = learn::Mlp::from_bytes(w.data, w.size, name);
+        shipped = true;
+      }
+    }
+    if (!shipped) {
+      mlp = learn::Mlp({learn::kTaskInputs, 256, 256, f.num_variables()}, learn::Activation::kTanh);
+      std::mt19937 rng(1);
+      std::normal_distribution<float> g(0.0f, 0.05f);
+      for (int l = 0; l < mlp.num_layers(); ++l) {
+        Eigen::MatrixXf w(mlp.weight(l).rows(), mlp.weight(l).cols());
+        for (int i = 0; i < w.size(); ++i) w.data()[i] = g(rng);
+        mlp.set_layer(l, w, Eigen::VectorXf::Zero(w.rows()));
+      }
+      mlp.set_layout_hash(f.layout_hash());
+    }
+    std::string shape;
+    for (int sz : mlp.sizes()) shape += (shape.empty() ? "" : "-") + std::to_string(sz);
+    const learn::LearnedInitializer init(std::move(mlp), f, name);
+    constexpr int kInputs = 64;
+    std::vector<Eigen::Vector3d> tasks(kInputs);
+    for (int k = 0; k < kInputs; ++k) tasks[k] = learn::sample_task(env, 99, k);
+    f.set_task(nlp::scenario_task(env, tasks[0], pallet));
+    Eigen::VectorXd x(f.num_variables());
+    Row row{name + (shipped ? "" : " (random, not shipped)"), {}};
+    time_calls(row, samples, kInputs, [&](int k) {
+      init.guess(tasks[k], pallet, x);
+      sink += x[0];
+    });
+    rows.push_back(std::move(row));
+    shapes.push_back(shape);
+  }
+  if (args.flag_set("json")) {
+    JsonWriter w;
+    w.begin_object().field("bench", "mlp").field("samples", samples);
+    w.field("sched_fifo", rt_result.fifo).field("pinned", rt_result.pinned);
+    w.key("rows").begin_array();
+    for (size_t i = 0; i < rows.size(); ++i) {
+      w.begin_object()
+          .field("name", rows[i].name)
+          .field("layers", shapes[i])
+          .field("median_us", rows[i].hist.p50_ns() / 1e3)
+          .field("p99_us", rows[i].hist.p99_ns() / 1e3)
+          .field("max_us", rows[i].hist.max_ns() / 1e3)
+          .end_object();
+    }
+    w.end_array().end_object();
+    std::printf("%s\n", w.str().c_str());
+  } else {
+    std::printf("learned initializer inference (task -> NLP guess, incl. frame change and bounds), %d calls\n", samples);
+    std::printf("%-44s %-18s %10s %10s %10s\n", "network", "layers", "median_us", "p99_us", "max_us");
+    for (size_t i = 0; i < rows.size(); ++i) {
+      std::printf("%-44s %-18s %10.1f %10.1f %10.1f\n", rows[i].name.c_str(), shapes[i].c_str(),
+                  rows[i].hist.p50_ns() / 1e3, rows[i].hist.p99_ns() / 1e3, rows[i].hist.max_ns() / 1e3);
+    }
+  }
+  return sink == 12345.678 ? 1 : 0;
+}
+
 }  // namespace
 
 int verb_bench(int argc, char** argv) {
   Args args("stride bench",
             "Timing and latency figures on this machine (nothing is asserted; figures are printed).\n"
             "Suites: model (feet FK + Jacobians, J-dot v, CRBA, RNEA), wbc (the whole-body\n"
-            "controller's tick with 2 and 4 stance feet), nlp (the paper's Table I).");
-  args.positional("suite", "what to measure: model, wbc, nlp")
+            "controller's tick with 2 and 4 stance feet), nlp (the paper's Table I), mlp (the learned\n"
+            "initializer's inference).");
+  args.positional("suite", "what to measure: model, wbc, nlp, mlp")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .option("samples", "N", "timed calls per figure (model, wbc)", "20000")
       .option("tasks", "N", "nlp: sampled flat-ground tasks for the convergence rate", "50")
@@ -270,7 +352,8 @@ int verb_bench(int argc, char** argv) {
   if (suite == "model") return bench_model(args);
   if (suite == "wbc") return bench_wbc(args);
   if (suite == "nlp") return bench_nlp(args);
-  throw UsageError("unknown suite '" + suite + "': expected one of: model, wbc, nlp");
+  if (suite == "mlp") return bench_mlp(args);
+  throw UsageError("unknown suite '" + suite + "': expected one of: model, wbc, nlp, mlp");
 }
 
 }  // namespace stride::app

@@ -3,15 +3,20 @@
 // --out, the plan sampled at 100 Hz as CSV and a plot of forces and base angular velocity.
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "stride/app/cli.hpp"
 #include "stride/app/json.hpp"
 #include "stride/config/board.hpp"
+#include "stride/core/clock.hpp"
+#include "stride/learn/initializer.hpp"
 #include "stride/nlp/formulation.hpp"
 #include "stride/nlp/scenario.hpp"
 #include "stride/nlp/solver.hpp"
@@ -93,7 +98,9 @@ int verb_plan(int argc, char** argv) {
   args.option("env", "ENV", "flat, single_pallet or double_pallet", "flat")
       .option("task", "X,Y,YAW", "start of the CoM (m, m, rad), see above")
       .option("pallet", "X,Y,YAW", "pallet pose in the world (m, m, rad)", "1.2,0,0")
-      .option("init", "INIT", "initial guess: heuristic", "heuristic")
+      .option("init", "INIT", "initial guess: heuristic or learned (the MLP built into the binary)", "heuristic")
+      .option("weights", "FILE", "learned: a weights file instead of the built-in ones")
+      .flag("refine", "learned: run the costed solve from the guess (default: only project it onto the constraints)")
       .option("iters", "N", "Ipopt iteration limit", "100")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .flag("fix-phases", "do not optimize the phase durations")
@@ -113,7 +120,10 @@ int verb_plan(int argc, char** argv) {
   const Eigen::Vector3d task_in = parse_triple(args, "task");
   const Eigen::Vector3d pallet_in = parse_triple(args, "pallet");
   const std::string init = args.get("init");
-  if (init != "heuristic") throw UsageError("--init '" + init + "': expected heuristic");
+  if (init != "heuristic" && init != "learned") {
+    throw UsageError("--init '" + init + "': expected heuristic or learned");
+  }
+  const bool learned = init == "learned";
   const int iters = static_cast<int>(args.get_int("iters", 1, 10000));
   const terrain::PalletPose pallet{pallet_in.x(), pallet_in.y(), pallet_in.z()};
   nlp::Task task;
@@ -123,14 +133,10 @@ int verb_plan(int argc, char** argv) {
     throw UsageError(std::string("--task: ") + e.what() + " (env " + env_name + ")");
   }
 
-  nlp::ProblemSpec spec = env == terrain::TerrainKind::kFlat ? nlp::flat_spec() : nlp::pallet_spec(env);
+  nlp::ProblemSpec spec = nlp::scenario_spec(env, !args.flag_set("no-costs"));
   spec.variant = args.flag_set("fix-feet")     ? nlp::Variant::kFixFeet
                  : args.flag_set("fix-phases") ? nlp::Variant::kFixPhases
                                                : nlp::Variant::kFull;
-  if (!args.flag_set("no-costs")) {
-    spec.costs = nlp::default_costs();
-    if (env == terrain::TerrainKind::kFlat) spec.costs.edge = 0.0;  // no edges
-  }
   const config::Board board = config::load_board(resolve_data_path(args.get("board")));
   const nlp::RobotParams robot = nlp::robot_params_from_board(board);
   const terrain::HeightMap map(env, pallet);
@@ -138,9 +144,41 @@ int verb_plan(int argc, char** argv) {
   problem.set_task(task);
   nlp::SolverOptions options;
   options.max_iter = iters;
+  // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
+  // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
+  options.project_only = learned && !args.flag_set("refine");
   nlp::Solver solver(problem, options);
   Eigen::VectorXd x0(problem.num_variables());
-  problem.heuristic(x0);
+  double init_ms = 0.0, init_violation = 0.0;
+  if (learned) {
+    if (spec.variant != nlp::Variant::kFull) {
+      throw UsageError("--init learned: the shipped initializers are for the full problem (no --fix-phases / --fix-feet)");
+    }
+    const learn::LearnedInitializer initializer =
+        args.has("weights") ? learn::LearnedInitializer::from_file(args.get("weights"), problem)
+                            : learn::LearnedInitializer::embedded(problem);
+    const std::int64_t t0 = core::now_ns();
+    initializer.guess(task_in, pallet, x0);
+    init_ms = (core::now_ns() - t0) / 1e6;
+  } else {
+    const std::int64_t t0 = core::now_ns();
+    problem.heuristic(x0);
+    init_ms = (core::now_ns() - t0) / 1e6;
+  }
+  init_violation = problem.max_violation(x0.data());
+  // Where the guess is infeasible, per constraint block (rows in their own units: N, m, rad).
+  std::vector<std::pair<std::string, double>> init_blocks;
+  {
+    Eigen::VectorXd g(problem.num_constraints());
+    problem.constraints(x0.data(), g.data());
+    for (const nlp::Block& b : problem.constraint_blocks()) {
+      double v = 0.0;
+      for (int i = b.first; i < b.first + b.count; ++i) {
+        v = std::max({v, problem.g_lower()[i] - g[i], g[i] - problem.g_upper()[i]});
+      }
+      init_blocks.emplace_back(b.name, v);
+    }
+  }
   const nlp::SolveResult& r = solver.solve(x0);
 
   bool wrote = true;
@@ -162,13 +200,32 @@ int verb_plan(int argc, char** argv) {
         .field("constraints", problem.num_constraints())
         .field("jacobian_nonzeros", problem.jacobian_nonzeros())
         .field("init", init)
+        .field("init_ms", init_ms)
+        .field("init_violation", init_violation);
+    w.key("init_violation_by_block").begin_object();
+    for (const auto& [name, v] : init_blocks) w.field(name, v);
+    w.end_object()
         .field("iterations", r.iterations)
         .field("status", nlp::status_name(r.status))
         .field("ipopt_status", r.ipopt_status)
         .field("solve_ms", r.solve_ms)
+        .field("plan_ms", init_ms + r.solve_ms)
         .field("first_iter_ms", r.first_iter_ms)
         .field("mean_iter_ms", r.mean_iter_ms)
-        .field("cost", r.cost)
+        .field("cost", r.cost);
+    w.key("cost_terms").begin_object();
+    {
+      Eigen::VectorXd xr = r.x;
+      for (int k = 0; k < problem.num_cost_terms(); ++k) {
+        w.field(problem.cost_term_name(k), problem.cost_term(k, xr.data(), nullptr));
+      }
+    }
+    w.end_object();
+    w.key("init_cost_terms").begin_object();
+    for (int k = 0; k < problem.num_cost_terms(); ++k) {
+      w.field(problem.cost_term_name(k), problem.cost_term(k, x0.data(), nullptr));
+    }
+    w.end_object()
         .field("max_violation", r.max_violation)
         .field("max_force_n", r.max_force_n);
     if (!out.empty()) w.field("out", out).field("written", wrote);
@@ -179,6 +236,7 @@ int verb_plan(int argc, char** argv) {
                 env_name.c_str(), nlp::gait_name(spec.gait), spec.steps, spec.horizon,
                 nlp::variant_name(spec.variant), spec.costs.any() ? " with costs" : "",
                 problem.num_variables(), problem.num_constraints());
+    std::printf("init %s in %.3f ms, violation %.2e\n", init.c_str(), init_ms, init_violation);
     std::printf("%s after %d iterations in %.1f ms (first %.1f ms, mean %.2f ms); cost %.4g, "
                 "max violation %.2e, max force %.0f N\n",
                 nlp::status_name(r.status), r.iterations, r.solve_ms, r.first_iter_ms,

@@ -35,6 +35,7 @@
 #include "stride/sim/sim_truth_base_state.hpp"
 #include "stride/app/wbc_behaviour.hpp"
 #include "stride/app/plan_table.hpp"
+#include "stride/learn/initializer.hpp"
 #include "stride/nlp/formulation.hpp"
 #include "stride/nlp/scenario.hpp"
 #include "stride/nlp/solver.hpp"
@@ -188,6 +189,8 @@ Eigen::Vector3d parse_triple(const std::string& option, const std::string& text)
 
 int run(const Args& args) {
   const std::string scenario = args.get("scenario");
+  const std::string init = args.get("init");
+  if (init != "heuristic" && init != "learned") throw UsageError("--init '" + init + "': expected heuristic or learned");
   Motion motion = Motion::kStand;
   if (scenario == "sway") {
     motion = Motion::kSway;
@@ -307,9 +310,7 @@ int run(const Args& args) {
     const terrain::HeightMap map(terrain::TerrainKind::kFlat, no_pallet);
     // With the analytic costs: a feasibility-only plan is any point of the feasible set (it may
     // raise the base to the edge of the legs' reach); the costs make it one a robot can follow.
-    nlp::ProblemSpec spec = nlp::flat_spec();
-    spec.costs = nlp::default_costs();
-    spec.costs.edge = 0.0;  // no step edges on flat ground
+    const nlp::ProblemSpec spec = nlp::scenario_spec(terrain::TerrainKind::kFlat, true);
     nlp::RobotParams robot = nlp::robot_params_from_board(board);
     if (args.has("box")) {
       const Eigen::Vector3d box = parse_triple("box", args.get("box"));
@@ -324,13 +325,22 @@ int run(const Args& args) {
     }
     problem.set_task(task);
     Eigen::VectorXd x0(problem.num_variables());
-    problem.heuristic(x0);
-    nlp::Solver solver(problem);
+    nlp::SolverOptions options;
+    if (init == "learned") {
+      // The built-in MLP's guess projected onto the constraints (stride plan --init learned).
+      if (args.has("box")) throw UsageError("--init learned: the initializer was trained with the board's box, not --box");
+      const learn::LearnedInitializer initializer = learn::LearnedInitializer::embedded(problem);
+      initializer.guess(task_xyyaw, no_pallet, x0);
+      options.project_only = true;
+    } else {
+      problem.heuristic(x0);
+    }
+    nlp::Solver solver(problem, options);
     plan_result = solver.solve(x0);
     if (!json) {
-      std::fprintf(stderr, "stride run: plan %s after %d iterations in %.0f ms (violation %.1e)\n",
-                   nlp::status_name(plan_result.status), plan_result.iterations,
-                   plan_result.solve_ms, plan_result.max_violation);
+      std::fprintf(stderr, "stride run: plan (%s init) %s after %d iterations in %.0f ms (violation %.1e, cost %.4g)\n",
+                   init.c_str(), nlp::status_name(plan_result.status), plan_result.iterations,
+                   plan_result.solve_ms, plan_result.max_violation, plan_result.cost);
     }
     plan_table = std::make_unique<PlanTable>(problem, plan_result.x, 1.0 / board.control_rate_hz,
                                              Eigen::Vector3d::Zero(), 0.0, model.foot_radius[0]);
@@ -716,8 +726,10 @@ int run(const Args& args) {
   w.end_array();
   if (plan_table) {
     w.key("plan").begin_object()
+        .field("init", init)
         .field("status", nlp::status_name(plan_result.status))
         .field("iterations", plan_result.iterations)
+        .field("cost", plan_result.cost)
         .field("solve_ms", plan_result.solve_ms)
         .field("max_violation", plan_result.max_violation)
         .field("horizon_s", plan_table->duration())
@@ -792,6 +804,7 @@ int verb_run(int argc, char** argv) {
             "candump format, CSV, plot) in a new log directory. Exit 0 when the scenario succeeds.");
   args.option("scenario", "NAME", "what to do: stand, sway, trot_in_place, flat", "stand")
       .option("task", "X,Y,YAW", "flat: where the base starts relative to the goal", "-1.5,0,0")
+      .option("init", "INIT", "flat plan's initial guess: heuristic or learned (built-in MLP)", "heuristic")
       .option("box", "X,Y,Z", "flat: half extents of the planner's kinematic box (experiment)")
       .option("controller", "wbc|pd", "after the stand-up: the whole-body controller or joint PD", "wbc")
       .option("target", "sim|robot", "the hardware to run on", "sim")

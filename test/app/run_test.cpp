@@ -1,6 +1,8 @@
 // build/stride itself, run as a user runs it: the verbs' exit codes and messages, and the stand
 // scenario end to end on the simulation target (CAN loopback, ODE), judged by its JSON report.
 #include <gtest/gtest.h>
+
+#include "stride_cli.hpp"
 #include <sys/wait.h>
 
 #include <cmath>
@@ -12,45 +14,6 @@
 #include <string>
 
 namespace {
-
-struct Output {
-  int exit_code = -1;
-  std::string out;
-};
-
-Output run_stride(const std::string& args) {
-  const std::string cmd = std::string(STRIDE_BINARY) + " " + args + " 2>&1";
-  Output o;
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return o;
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) o.out.append(buf, n);
-  const int status = ::pclose(p);
-  o.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return o;
-}
-
-// The value text of "key": value in a flat scan of the JSON (first occurrence).
-std::string json_value(const std::string& json, const std::string& key) {
-  std::smatch m;
-  const std::regex re("\"" + key + "\": (\"[^\"]*\"|[^,}\\]]+)");
-  if (!std::regex_search(json, m, re)) return "";
-  std::string v = m[1];
-  if (!v.empty() && v.front() == '"') v = v.substr(1, v.size() - 2);
-  return v;
-}
-double json_number(const std::string& json, const std::string& key) {
-  const std::string v = json_value(json, key);
-  return v.empty() || v == "null" ? std::nan("") : std::stod(v);
-}
-
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::string log_root() {
   const auto dir = std::filesystem::temp_directory_path() / "stride_run_test";

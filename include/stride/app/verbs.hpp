@@ -7,6 +7,7 @@ int verb_check(int argc, char** argv);  // validate a board and calibration
 int verb_bench(int argc, char** argv);  // timing and latency figures
 int verb_run(int argc, char** argv);    // the main job on a target
 int verb_plan(int argc, char** argv);   // one trajectory optimization
+int verb_train(int argc, char** argv);  // the offline learned-initialization pipeline
 
 class Args;
 int bench_nlp(const Args& args);        // the paper's Table I on this machine

@@ -1,0 +1,982 @@
+// stride train: the offline pipeline of the paper's section IV (it may allocate freely).
+//   gen     solve sampled tasks from an initializer, store the outcomes (resumable, shardable,
+//           one worker process per --jobs)
+//   merge   join the shards of one run into one dataset file
+//   fit     filter to the good outcomes, fit the MLP, write the weights (+ a .txt report)
+//   cycle   Algorithm 1: heuristic data, fit, then re-optimize from the learned guesses, refit
+//   export  check weights against the current NLP and copy them to weights/<gait>_<terrain>.bin
+//   eval    heuristic against learned initializers on held-out tasks (JSON, plots)
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "stride/app/cli.hpp"
+#include "stride/app/json.hpp"
+#include "stride/app/verbs.hpp"
+#include "stride/config/board.hpp"
+#include "stride/core/clock.hpp"
+#include "stride/learn/dataset.hpp"
+#include "stride/learn/fit.hpp"
+#include "stride/learn/initializer.hpp"
+#include "stride/nlp/formulation.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
+
+namespace stride::app {
+namespace {
+
+constexpr double kTol = 1e-4;  // the solver's constraint tolerance: "converged"
+
+terrain::TerrainKind parse_env(const Args& args) {
+  terrain::TerrainKind env{};
+  const std::string name = args.get("env");
+  if (!terrain::parse_terrain(name, env)) {
+    throw UsageError("--env '" + name + "': expected one of: flat, single_pallet, double_pallet");
+  }
+  return env;
+}
+
+void make_dirs(const std::string& path) {
+  std::string part;
+  std::stringstream ss(path);
+  std::string item;
+  if (!path.empty() && path[0] == '/') part = "/";
+  while (std::getline(ss, item, '/')) {
+    if (item.empty()) continue;
+    part += item + "/";
+    if (::mkdir(part.c_str(), 0755) != 0 && errno != EEXIST) {
+      throw std::runtime_error("cannot create directory " + part + ": " + std::strerror(errno));
+    }
+  }
+}
+
+bool file_exists(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0;
+}
+
+// The problem of one environment, as `stride plan` builds it, with the pallet at the canonical
+// pose the training data use.
+struct Problem {
+  nlp::ProblemSpec spec;
+  nlp::RobotParams robot;
+  terrain::HeightMap map;
+  nlp::Formulation nlp;
+  Problem(terrain::TerrainKind env, const std::string& board_dir)
+      : spec(nlp::scenario_spec(env, true)),
+        robot(nlp::robot_params_from_board(config::load_board(resolve_data_path(board_dir)))),
+        map(env, learn::kCanonicalPallet),
+        nlp(spec, robot, map) {}
+};
+
+// How a gen run initializes and solves.
+struct GenConfig {
+  terrain::TerrainKind env{};
+  std::string board = "boards/anymal_c";
+  std::uint64_t seed = 1;
+  std::int64_t first = 0, tasks = 0;
+  int shard = 0, shards = 1, jobs = 2, iters = 100;
+  std::string weights;  // empty: heuristic; "embedded" or a file: learned
+  bool project = false; // solve mode: project the guess onto the constraints only
+  std::string out;
+  bool quiet = false;
+  std::string label;    // for the progress line
+  std::string init_tag() const {
+    std::string t = weights.empty() ? "heuristic" : "learned:" + weights;
+    if (t.size() > 48) t = "learned:..." + t.substr(t.size() - 37);
+    return t + (project ? "/project" : "/full");
+  }
+};
+
+learn::DatasetHeader header_for(const GenConfig& c, const nlp::Formulation& nlp) {
+  learn::DatasetHeader h;
+  h.variables = nlp.num_variables();
+  h.trace_length = c.iters + 1;
+  h.layout_hash = nlp.layout_hash();
+  h.seed = c.seed;
+  h.env = std::string(terrain::terrain_name(c.env));
+  h.init = c.init_tag();
+  return h;
+}
+
+learn::LearnedInitializer load_initializer(const std::string& weights, const nlp::Formulation& nlp) {
+  if (weights == "embedded") return learn::LearnedInitializer::embedded(nlp);
+  return learn::LearnedInitializer::from_file(weights, nlp);
+}
+
+// One worker: solves its tasks in order, appends each outcome, reports a status byte on fd.
+[[noreturn]] void gen_worker(const GenConfig& c, const std::vector<std::int64_t>& indices,
+                             const std::string& path, int fd) {
+  int code = 0;
+  try {
+    Problem p(c.env, c.board);
+    std::optional<learn::LearnedInitializer> learned;
+    if (!c.weights.empty()) learned.emplace(load_initializer(c.weights, p.nlp));
+    nlp::SolverOptions options;
+    options.max_iter = c.iters;
+    options.project_only = c.project;
+    nlp::Solver solver(p.nlp, options);
+    learn::DatasetWriter writer(path, header_for(c, p.nlp));
+    Eigen::VectorXd x0(p.nlp.num_variables());
+    learn::Record rec;
+    for (std::int64_t i : indices) {
+      rec.index = i;
+      rec.task = learn::sample_task(c.env, c.seed, i);
+      p.nlp.set_task(nlp::scenario_task(c.env, rec.task, learn::kCanonicalPallet));
+      const std::int64_t t0 = core::now_ns();
+      if (learned) {
+        learned->guess(rec.task, learn::kCanonicalPallet, x0);
+      } else {
+        p.nlp.heuristic(x0);
+      }
+      rec.init_ms = (core::now_ns() - t0) / 1e6;
+      const nlp::SolveResult& r = solver.solve(x0);
+      rec.status = static_cast<int>(r.status);
+      rec.iterations = r.iterations;
+      rec.cost = r.cost;
+      rec.max_violation = r.max_violation;
+      rec.max_force_n = r.max_force_n;
+      rec.solve_ms = r.solve_ms;
+      rec.trace_violation = r.trace_violation;
+      rec.trace_cost = r.trace_cost;
+      rec.x = r.x;
+      writer.append(rec);
+      const char status = "cmie"[rec.status & 3];
+      if (::write(fd, &status, 1) != 1) break;
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "\nstride train gen: worker: %s\n", e.what());
+    code = 1;
+  }
+  ::close(fd);
+  std::fflush(nullptr);
+  ::_exit(code);
+}
+
+std::string format_duration(double s) {
+  char b[32];
+  if (!std::isfinite(s)) return "?";
+  if (s >= 3600) {
+    std::snprintf(b, sizeof b, "%dh%02dm", static_cast<int>(s / 3600), static_cast<int>(std::fmod(s, 3600) / 60));
+  } else if (s >= 60) {
+    std::snprintf(b, sizeof b, "%dm%02ds", static_cast<int>(s / 60), static_cast<int>(std::fmod(s, 60)));
+  } else {
+    std::snprintf(b, sizeof b, "%.0fs", s);
+  }
+  return b;
+}
+
+// Runs (or resumes) a gen: returns the number of tasks solved now. Throws on a worker failure.
+std::int64_t run_gen(const GenConfig& c) {
+  make_dirs(c.out);
+  Problem p(c.env, c.board);
+  const learn::DatasetHeader header = header_for(c, p.nlp);
+  if (!c.weights.empty()) load_initializer(c.weights, p.nlp);  // fail here, not in every worker
+  // Finished tasks: every record of this run already in the directory.
+  std::set<std::int64_t> done;
+  for (const std::string& f : learn::dataset_files(c.out)) {
+    learn::DatasetHeader h;
+    const std::vector<learn::Record> recs = learn::read_dataset(f, &h);
+    if (!h.same_run(header)) {
+      throw std::runtime_error(f + ": holds another run (init '" + h.init + "', seed " +
+                               std::to_string(h.seed) + ", env " + h.env +
+                               "); give this run its own --out directory");
+    }
+    for (const learn::Record& r : recs) done.insert(r.index);
+  }
+  std::vector<std::int64_t> todo;
+  std::int64_t mine = 0;
+  for (std::int64_t i = c.first; i < c.first + c.tasks; ++i) {
+    if (i % c.shards != c.shard) continue;
+    ++mine;
+    if (!done.count(i)) todo.push_back(i);
+  }
+  const std::int64_t already = mine - static_cast<std::int64_t>(todo.size());
+  const std::string label = c.label.empty() ? std::string(terrain::terrain_name(c.env)) : c.label;
+  if (todo.empty()) {
+    if (!c.quiet) std::fprintf(stderr, "%s: all %lld tasks of shard %d/%d already solved in %s\n", label.c_str(),
+                               static_cast<long long>(mine), c.shard, c.shards, c.out.c_str());
+    return 0;
+  }
+  const int jobs = static_cast<int>(std::min<std::int64_t>(c.jobs, static_cast<std::int64_t>(todo.size())));
+  int fds[2];
+  if (::pipe(fds) != 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  std::vector<pid_t> pids;
+  std::fflush(nullptr);
+  for (int j = 0; j < jobs; ++j) {
+    std::vector<std::int64_t> part;
+    for (size_t k = j; k < todo.size(); k += jobs) part.push_back(todo[k]);
+    char name[96];
+    std::snprintf(name, sizeof name, "/part-%d-of-%d-w%d.bin", c.shard, c.shards, j);
+    const pid_t pid = ::fork();
+    if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+    if (pid == 0) {
+      ::close(fds[0]);
+      gen_worker(c, part, c.out + name, fds[1]);
+    }
+    pids.push_back(pid);
+  }
+  ::close(fds[1]);
+  const std::int64_t t0 = core::now_ns();
+  std::int64_t solved = 0;
+  std::map<char, int> counts;
+  char buf[64];
+  const bool tty = ::isatty(2);
+  auto show = [&](bool final) {
+    if (c.quiet) return;
+    const double el = (core::now_ns() - t0) / 1e9;
+    const double rate = solved / std::max(el, 1e-9);
+    const double eta = (todo.size() - solved) / std::max(rate, 1e-9);
+    const int width = 30;
+    const double frac = static_cast<double>(already + solved) / mine;
+    const int filled = static_cast<int>(frac * width);
+    std::string bar(filled, '=');
+    if (filled < width) bar += '>' + std::string(width - filled - 1, ' ');
+    std::fprintf(stderr, "%s%s [%s] %lld/%lld %3.0f%%  %.2f tasks/s  %s %s  converged %d, max_iter %d, "
+                 "infeasible %d, error %d%s",
+                 tty ? "\r" : "", label.c_str(), bar.c_str(), static_cast<long long>(already + solved),
+                 static_cast<long long>(mine), 100 * frac, rate, final ? "took" : "ETA",
+                 format_duration(final ? el : eta).c_str(), counts['c'], counts['m'], counts['i'],
+                 counts['e'], tty && !final ? "" : "\n");
+  };
+  std::int64_t last_print = 0;
+  while (true) {
+    const ssize_t n = ::read(fds[0], buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    for (ssize_t k = 0; k < n; ++k) ++counts[buf[k]];
+    solved += n;
+    const std::int64_t now = core::now_ns();
+    if (tty || now - last_print > 10'000'000'000LL) {
+      show(false);
+      last_print = now;
+    }
+  }
+  ::close(fds[0]);
+  bool failed = false;
+  for (pid_t pid : pids) {
+    int st = 0;
+    ::waitpid(pid, &st, 0);
+    if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) failed = true;
+  }
+  show(true);
+  if (failed) throw std::runtime_error("a gen worker failed (see above); finished tasks are kept in " + c.out);
+  return solved;
+}
+
+std::vector<learn::Record> read_all(const std::vector<std::string>& paths, learn::DatasetHeader* header) {
+  std::vector<learn::Record> all;
+  std::set<std::int64_t> seen;
+  bool first = true;
+  for (const std::string& p : paths) {
+    for (const std::string& f : learn::dataset_files(p)) {
+      learn::DatasetHeader h;
+      std::vector<learn::Record> recs = learn::read_dataset(f, &h);
+      if (first) {
+        *header = h;
+        first = false;
+      } else if (h.variables != header->variables || h.layout_hash != header->layout_hash ||
+                 h.env != header->env) {
+        throw std::runtime_error(f + ": another problem than the first file's (env " + h.env + ", " +
+                                 std::to_string(h.variables) + " variables)");
+      }
+      for (learn::Record& r : recs) {
+        // The same task twice (a run given twice, or overlapping shards): keep the first.
+        const std::int64_t key = r.index ^ static_cast<std::int64_t>(h.seed * 0x9e3779b97f4a7c15ull);
+        if (seen.insert(key).second) all.push_back(std::move(r));
+      }
+    }
+  }
+  if (first) throw std::runtime_error("no dataset files (*.bin) in the given paths");
+  return all;
+}
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const double pos = q * (v.size() - 1);
+  const size_t i = static_cast<size_t>(pos);
+  const double f = pos - i;
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+bool converged(const learn::Record& r) {
+  return r.status == static_cast<int>(nlp::SolveStatus::kConverged) && r.max_violation <= kTol;
+}
+
+// The start of the cost distribution's tail: Tukey's upper fence, Q3 + 1.5 (Q3 - Q1), over the
+// converged outcomes.
+double tail_threshold(const std::vector<learn::Record>& recs) {
+  std::vector<double> costs;
+  for (const learn::Record& r : recs) {
+    if (converged(r)) costs.push_back(r.cost);
+  }
+  if (costs.size() < 8) throw std::runtime_error("fewer than 8 converged outcomes: nothing to fit");
+  const double q1 = quantile(costs, 0.25), q3 = quantile(costs, 0.75);
+  return q3 + 1.5 * (q3 - q1);
+}
+
+std::vector<int> parse_ints(const std::string& text, const std::string& option) {
+  std::vector<int> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const long n = std::strtol(item.c_str(), &end, 10);
+    if (item.empty() || *end != 0 || n < 1 || n > 4096) {
+      throw UsageError("--" + option + " '" + text + "': expected comma-separated sizes 1..4096");
+    }
+    v.push_back(static_cast<int>(n));
+  }
+  if (v.empty() || v.size() > 5) throw UsageError("--" + option + " '" + text + "': 1 to 5 hidden layers");
+  return v;
+}
+
+std::vector<double> parse_reals(const std::string& text, const std::string& option, size_t count) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double d = std::strtod(item.c_str(), &end);
+    if (item.empty() || *end != 0 || !std::isfinite(d) || d < 0) {
+      throw UsageError("--" + option + " '" + text + "': expected non-negative numbers");
+    }
+    v.push_back(d);
+  }
+  if (v.size() != count) {
+    throw UsageError("--" + option + " '" + text + "': expected " + std::to_string(count) + " numbers");
+  }
+  return v;
+}
+
+struct FitConfig {
+  terrain::TerrainKind env{};
+  std::string board = "boards/anymal_c";
+  std::vector<std::string> data;
+  std::string out;
+  double threshold = 0.0;  // <= 0: automatic
+  learn::FitOptions options;
+  // Loss weight per variable category (base linear, base angular, feet, forces, timing): the
+  // paper found base positions, phase durations and forces the most important to get right.
+  std::vector<double> category_weights = {4, 1, 1, 2, 4};
+  bool quiet = false;
+};
+
+// Filters, fits, writes FILE and FILE.txt; returns the threshold used.
+double run_fit(const FitConfig& c) {
+  Problem p(c.env, c.board);
+  learn::DatasetHeader h;
+  const std::vector<learn::Record> recs = read_all(c.data, &h);
+  if (h.layout_hash != p.nlp.layout_hash() || h.variables != p.nlp.num_variables()) {
+    throw std::runtime_error("the data were generated for another NLP layout (" + std::to_string(h.variables) +
+                             " variables) than the current " + std::string(terrain::terrain_name(c.env)) +
+                             " problem (" + std::to_string(p.nlp.num_variables()) + "): regenerate them");
+  }
+  const double auto_threshold = tail_threshold(recs);
+  const double threshold = c.threshold > 0 ? c.threshold : auto_threshold;
+  std::vector<const learn::Record*> good;
+  int conv = 0;
+  for (const learn::Record& r : recs) {
+    if (!converged(r)) continue;
+    ++conv;
+    if (r.cost <= threshold) good.push_back(&r);
+  }
+  const int n = p.nlp.num_variables();
+  Eigen::MatrixXd in(good.size(), learn::kTaskInputs), out(good.size(), n);
+  for (size_t i = 0; i < good.size(); ++i) {
+    in.row(i) = good[i]->task.transpose();
+    out.row(i) = good[i]->x.transpose();
+  }
+  Eigen::VectorXd w(n);
+  for (int v = 0; v < n; ++v) w[v] = c.category_weights[static_cast<int>(p.nlp.variable_categories()[v])];
+  // What matters physically per category (m or m/s, rad or rad/s, m, N or N/s, s): variables that
+  // vary less than this over the tasks are measured in these units, not in their own spread.
+  constexpr double kResolution[nlp::kNumCategories] = {0.01, 0.01, 0.01, 5.0, 0.005};
+  learn::FitOptions options = c.options;
+  options.output_std_floor.resize(n);
+  for (int v = 0; v < n; ++v) {
+    options.output_std_floor[v] = kResolution[static_cast<int>(p.nlp.variable_categories()[v])];
+  }
+  if (!c.quiet) {
+    std::fprintf(stderr, "fit %s: %zu outcomes, %d converged, %zu kept at cost <= %.4g (%s; the tail "
+                 "starts at %.4g)\n", std::string(terrain::terrain_name(c.env)).c_str(), recs.size(), conv,
+                 good.size(), threshold, c.threshold > 0 ? "given" : "automatic", auto_threshold);
+  }
+  learn::FitReport report;
+  const bool tty = ::isatty(2);
+  const std::int64_t t0 = core::now_ns();
+  learn::Mlp mlp = learn::fit(in, out, w, options, &report, [&](int epoch, double tl, double vl) {
+    if (c.quiet || (epoch % 25 != 0 && !tty)) return;
+    if (!tty && epoch % 250 != 0) return;
+    std::fprintf(stderr, "%sfit: epoch %d  train %.4g  validation %.4g  %.0f s%s", tty ? "\r" : "", epoch, tl, vl,
+                 (core::now_ns() - t0) / 1e9, tty ? "   " : "\n");
+  });
+  mlp.set_layout_hash(p.nlp.layout_hash());
+  mlp.save(c.out);
+  std::FILE* f = std::fopen((c.out + ".txt").c_str(), "w");
+  if (!f) throw std::runtime_error("cannot write " + c.out + ".txt");
+  std::string hidden;
+  for (int s : c.options.hidden) hidden += (hidden.empty() ? "" : ",") + std::to_string(s);
+  std::fprintf(f,
+               "# stride train fit report for %s (read by stride train eval: cost_threshold)\n"
+               "env %s\ncost_threshold %.17g\nautomatic_threshold %.17g\noutcomes %zu\nconverged %d\nkept %zu\n"
+               "hidden %s\nactivation %s\nseed %llu\nepochs %d\nbest_epoch %d\ntrain_loss %.6g\n"
+               "validation_loss %.6g\ncategory_weights %g,%g,%g,%g,%g\nlayout_hash %016llx\ndata_init %s\n",
+               c.out.c_str(), std::string(terrain::terrain_name(c.env)).c_str(), threshold, auto_threshold,
+               recs.size(), conv, good.size(), hidden.c_str(), learn::activation_name(c.options.activation),
+               static_cast<unsigned long long>(c.options.seed), report.epochs, report.best_epoch,
+               report.train_loss, report.validation_loss, c.category_weights[0], c.category_weights[1],
+               c.category_weights[2], c.category_weights[3], c.category_weights[4],
+               static_cast<unsigned long long>(p.nlp.layout_hash()), h.init.c_str());
+  std::fclose(f);
+  if (!c.quiet) {
+    std::fprintf(stderr, "%sfit: %d epochs (best %d): train loss %.4g, validation %.4g in %.0f s; wrote %s\n",
+                 tty ? "\n" : "", report.epochs, report.best_epoch, report.train_loss, report.validation_loss,
+                 (core::now_ns() - t0) / 1e9, c.out.c_str());
+  }
+  return threshold;
+}
+
+// The cost threshold recorded by fit next to a weights file ("" when there is none).
+std::optional<double> read_threshold(const std::string& weights_path) {
+  std::ifstream in(weights_path + ".txt");
+  std::string key;
+  double value = 0;
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream ls(line);
+    if (ls >> key >> value && key == "cost_threshold") return value;
+  }
+  return std::nullopt;
+}
+
+void add_common(Args& args) {
+  args.option("env", "ENV", "flat, single_pallet or double_pallet", "single_pallet")
+      .option("board", "DIR", "board directory", "boards/anymal_c");
+}
+
+GenConfig gen_config(const Args& args) {
+  GenConfig c;
+  c.env = parse_env(args);
+  c.board = args.get("board");
+  c.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
+  c.tasks = args.get_int("tasks", 1, 1000000);
+  c.first = args.get_int("first", 0, 1L << 40);
+  c.jobs = static_cast<int>(args.get_int("jobs", 1, 64));
+  c.iters = static_cast<int>(args.get_int("iters", 1, 10000));
+  const std::string shard = args.get("shard");
+  int k = 0, n = 0;
+  char tail = 0;
+  if (std::sscanf(shard.c_str(), "%d/%d%c", &k, &n, &tail) != 2 || n < 1 || k < 0 || k >= n) {
+    throw UsageError("--shard '" + shard + "': expected K/N with 0 <= K < N");
+  }
+  c.shard = k;
+  c.shards = n;
+  const std::string init = args.get("init");
+  if (init == "learned") {
+    c.weights = args.has("weights") ? args.get("weights") : "embedded";
+  } else if (init != "heuristic") {
+    throw UsageError("--init '" + init + "': expected heuristic or learned");
+  }
+  const std::string mode = args.get("mode");
+  if (mode != "full" && mode != "project") throw UsageError("--mode '" + mode + "': expected full or project");
+  c.project = mode == "project";
+  if (!args.has("out")) throw UsageError("--out DIR is required");
+  c.out = args.get("out");
+  return c;
+}
+
+int train_gen(int argc, char** argv) {
+  Args args("stride train gen",
+            "Solves sampled tasks of an environment from an initializer and stores task, solution,\n"
+            "cost, violation, iterations and the per-iteration trace, one record per task, flushed\n"
+            "at once: run it again with the same options to resume. --shard K/N takes tasks i with\n"
+            "i mod N = K (one shard per machine; `merge` joins them); --jobs worker processes.");
+  add_common(args);
+  args.option("tasks", "N", "number of tasks (indices first..first+N-1)", "100")
+      .option("first", "I", "first task index", "0")
+      .option("seed", "S", "task seed (held-out tasks: another seed)", "1")
+      .option("init", "INIT", "heuristic or learned", "heuristic")
+      .option("weights", "FILE", "learned: weights file (default: the embedded ones)")
+      .option("mode", "MODE", "full (feasibility, costs, polish) or project (stop when feasible)", "full")
+      .option("iters", "N", "iteration limit per task", "100")
+      .option("shard", "K/N", "this machine's shard", "0/1")
+      .option("jobs", "J", "worker processes", "2")
+      .option("out", "DIR", "output directory (one part file per shard and worker)");
+  int code = 0;
+  if (!args.parse(argc, argv, 3, code)) return code;
+  run_gen(gen_config(args));
+  return 0;
+}
+
+int train_merge(int argc, char** argv) {
+  Args args("stride train merge", "Joins the part files of one gen run (all shards) into one file.");
+  args.option("out", "FILE", "merged dataset file")
+      .option("data", "PATH", "a directory or file of the run (repeatable)");
+  int code = 0;
+  if (!args.parse(argc, argv, 3, code)) return code;
+  const std::vector<std::string> inputs = args.get_all("data");
+  if (inputs.empty()) throw UsageError("--data PATH is required");
+  if (!args.has("out")) throw UsageError("--out FILE is required");
+  learn::DatasetHeader first;
+  bool have = false;
+  std::vector<learn::Record> all;
+  std::set<std::int64_t> seen;
+  int duplicates = 0;
+  for (const std::string& p : inputs) {
+    for (const std::string& f : learn::dataset_files(p)) {
+      learn::DatasetHeader h;
+      std::vector<learn::Record> recs = learn::read_dataset(f, &h);
+      if (!have) {
+        first = h;
+        have = true;
+      } else if (!h.same_run(first)) {
+        throw std::runtime_error(f + ": another run than " + inputs.front() + " (init '" + h.init +
+                                 "', seed " + std::to_string(h.seed) + "): merge one run at a time");
+      }
+      for (learn::Record& r : recs) {
+        if (seen.insert(r.index).second) {
+          all.push_back(std::move(r));
+        } else {
+          ++duplicates;
+        }
+      }
+    }
+  }
+  if (!have) throw std::runtime_error("no dataset files in the given paths");
+  std::sort(all.begin(), all.end(), [](const learn::Record& a, const learn::Record& b) { return a.index < b.index; });
+  const std::string out = args.get("out");
+  if (file_exists(out)) throw std::runtime_error(out + " exists; merge writes a new file");
+  {
+    learn::DatasetWriter w(out, first);
+    for (const learn::Record& r : all) w.append(r);
+  }
+  std::int64_t gaps = all.empty() ? 0 : all.back().index - all.front().index + 1 - static_cast<std::int64_t>(all.size());
+  std::printf("merged %zu tasks (indices %lld..%lld, %lld missing in between, %d duplicates dropped) into %s\n",
+              all.size(), all.empty() ? 0LL : static_cast<long long>(all.front().index),
+              all.empty() ? 0LL : static_cast<long long>(all.back().index), static_cast<long long>(gaps),
+              duplicates, out.c_str());
+  return 0;
+}
+
+void fit_options(const Args& args, FitConfig& c) {
+  c.env = parse_env(args);
+  c.board = args.get("board");
+  const std::string th = args.get("threshold");
+  if (th != "auto") {
+    char* end = nullptr;
+    c.threshold = std::strtod(th.c_str(), &end);
+    if (*end != 0 || !(c.threshold > 0) || !std::isfinite(c.threshold)) {
+      throw UsageError("--threshold '" + th + "': expected auto or a positive cost");
+    }
+  }
+  c.options.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
+  c.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
+  c.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
+  c.category_weights = parse_reals(args.get("category-weights"), "category-weights", nlp::kNumCategories);
+}
+
+int train_fit(int argc, char** argv) {
+  Args args("stride train fit",
+            "Keeps the converged outcomes with cost at most the threshold (automatic: the start of\n"
+            "the cost distribution's tail, Tukey's upper fence Q3 + 1.5 IQR), normalizes, fits the\n"
+            "MLP with a held-out split and early stopping, writes FILE and FILE.txt (the report).");
+  add_common(args);
+  args.option("data", "PATH", "dataset directory or file (repeatable)")
+      .option("out", "FILE", "weights file to write")
+      .option("threshold", "COST", "auto or a cost", "auto")
+      .option("hidden", "SIZES", "hidden layer sizes", "256,256")
+      .option("epochs", "N", "epoch limit", "3000")
+      .option("learning-rate", "LR", "Adam step size", "0.001")
+      .option("category-weights", "W", "loss weights: base linear, base angular, feet, forces, timing", "4,1,1,2,4")
+      .option("seed", "S", "initialization and shuffling seed", "1");
+  int code = 0;
+  if (!args.parse(argc, argv, 3, code)) return code;
+  FitConfig c;
+  fit_options(args, c);
+  c.data = args.get_all("data");
+  if (c.data.empty()) throw UsageError("--data PATH is required");
+  if (!args.has("out")) throw UsageError("--out FILE is required");
+  c.out = args.get("out");
+  c.options.hidden = parse_ints(args.get("hidden"), "hidden");
+  run_fit(c);
+  return 0;
+}
+
+int train_cycle(int argc, char** argv) {
+  Args args("stride train cycle",
+            "The paper's Algorithm 1 in DIR: cycle0 = the tasks solved from the heuristic with\n"
+            "--nh iterations, fit (2 hidden layers) -> cycle1.bin; then per loop l: the same tasks\n"
+            "re-optimized from cycle<l>.bin's guesses with --ntheta iterations, filter, fit (3 hidden\n"
+            "layers) -> cycle<l+1>.bin. Every step is skipped when its output exists: rerun to resume.");
+  add_common(args);
+  args.option("dir", "DIR", "working directory")
+      .option("tasks", "N", "training tasks", "400")
+      .option("seed", "S", "task seed", "1")
+      .option("loops", "L", "retraining loops after the first fit", "1")
+      .option("nh", "N", "iterations from the heuristic", "100")
+      .option("ntheta", "N", "iterations from the learned guess", "25")
+      .option("jobs", "J", "worker processes", "2")
+      .option("hidden2", "SIZES", "first fit's hidden layers", "256,256")
+      .option("hidden3", "SIZES", "later fits' hidden layers", "256,256,256")
+      .option("threshold", "COST", "auto or a cost", "auto")
+      .option("epochs", "N", "epoch limit per fit", "3000")
+      .option("learning-rate", "LR", "Adam step size", "0.001")
+      .option("category-weights", "W", "loss weights: base linear, base angular, feet, forces, timing", "4,1,1,2,4")
+      .option("fit-seed", "S", "fit seed", "1");
+  int code = 0;
+  if (!args.parse(argc, argv, 3, code)) return code;
+  if (!args.has("dir")) throw UsageError("--dir DIR is required");
+  const std::string dir = args.get("dir");
+  make_dirs(dir);
+  GenConfig g;
+  g.env = parse_env(args);
+  g.board = args.get("board");
+  g.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
+  g.tasks = args.get_int("tasks", 8, 1000000);
+  g.jobs = static_cast<int>(args.get_int("jobs", 1, 64));
+  const int loops = static_cast<int>(args.get_int("loops", 0, 100));
+  const int nh = static_cast<int>(args.get_int("nh", 1, 10000));
+  const int nt = static_cast<int>(args.get_int("ntheta", 1, 10000));
+  FitConfig f;
+  {
+    // fit_options reads --seed; cycle's fit seed is --fit-seed.
+    f.env = g.env;
+    f.board = g.board;
+    const std::string th = args.get("threshold");
+    if (th != "auto") {
+      char* end = nullptr;
+      f.threshold = std::strtod(th.c_str(), &end);
+      if (*end != 0 || !(f.threshold > 0)) throw UsageError("--threshold '" + th + "': expected auto or a positive cost");
+    }
+    f.options.seed = static_cast<std::uint64_t>(args.get_int("fit-seed", 0, 1L << 40));
+    f.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
+    f.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
+    f.category_weights = parse_reals(args.get("category-weights"), "category-weights", nlp::kNumCategories);
+  }
+  const std::vector<int> h2 = parse_ints(args.get("hidden2"), "hidden2");
+  const std::vector<int> h3 = parse_ints(args.get("hidden3"), "hidden3");
+  for (int l = 0; l <= loops; ++l) {
+    g.out = dir + "/cycle" + std::to_string(l);
+    g.iters = l == 0 ? nh : nt;
+    g.weights = l == 0 ? "" : dir + "/cycle" + std::to_string(l) + ".bin";
+    g.label = std::string(terrain::terrain_name(g.env)) + " cycle" + std::to_string(l);
+    std::fprintf(stderr, "== %s: %lld tasks from %s, %d iterations\n", g.label.c_str(),
+                 static_cast<long long>(g.tasks), l == 0 ? "the heuristic" : g.weights.c_str(), g.iters);
+    run_gen(g);
+    const std::string weights = dir + "/cycle" + std::to_string(l + 1) + ".bin";
+    if (file_exists(weights)) {
+      std::fprintf(stderr, "== %s exists: fit skipped\n", weights.c_str());
+      continue;
+    }
+    f.data = {g.out};
+    f.out = weights;
+    f.options.hidden = l == 0 ? h2 : h3;
+    run_fit(f);
+  }
+  std::printf("cycle done: %s/cycle%d.bin is the latest; `stride train export --env %s --weights ...` ships it\n",
+              dir.c_str(), loops + 1, std::string(terrain::terrain_name(g.env)).c_str());
+  return 0;
+}
+
+int train_export(int argc, char** argv) {
+  Args args("stride train export",
+            "Checks weights against the current NLP layout and copies them (and their report) to\n"
+            "weights/<gait>_<terrain>.bin, which the next build embeds in the executable.");
+  add_common(args);
+  args.option("weights", "FILE", "weights to ship").option("to", "DIR", "weights directory", "weights");
+  int code = 0;
+  if (!args.parse(argc, argv, 3, code)) return code;
+  if (!args.has("weights")) throw UsageError("--weights FILE is required");
+  const terrain::TerrainKind env = parse_env(args);
+  Problem p(env, args.get("board"));
+  const std::string src = args.get("weights");
+  const learn::LearnedInitializer init = learn::LearnedInitializer::from_file(src, p.nlp);  // checks
+  const std::string dst = args.get("to") + "/" + learn::weights_name(p.spec) + ".bin";
+  init.mlp().save(dst);
+  if (file_exists(src + ".txt")) {
+    std::ifstream in(src + ".txt", std::ios::binary);
+    std::ofstream out(dst + ".txt", std::ios::binary);
+    out << in.rdbuf();
+  }
+  std::printf("exported %s -> %s (%d -> %d, layout %016llx); rebuild to embed it\n", src.c_str(), dst.c_str(),
+              init.mlp().inputs(), init.mlp().outputs(), static_cast<unsigned long long>(p.nlp.layout_hash()));
+  return 0;
+}
+
+// ---- eval ----
+
+struct InitStats {
+  std::string name;
+  int tasks = 0;
+  double within[4] = {};  // 0, 5, 25, 100
+  double median_iters = 0, p90_iters = 0;
+  double cost_q[5] = {};  // 0.1, 0.25, 0.5, 0.75, 0.9 of the final cost (converged outcomes)
+  double max_force = 0, max_force_median = 0;
+  double outlier = 0, failed = 0;
+  double plan_ms_median = 0, plan_ms_p90 = 0;
+  std::vector<double> iters_to_converge;  // inf when never
+};
+
+// The first iteration whose iterate is feasible to the tolerance and not an outlier.
+double iterations_to_converge(const learn::Record& r, double threshold) {
+  for (size_t k = 0; k < r.trace_violation.size(); ++k) {
+    if (std::isnan(r.trace_violation[k])) break;
+    if (r.trace_violation[k] <= kTol && r.trace_cost[k] <= threshold) return static_cast<double>(k);
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
+InitStats stats_for(const std::string& name, const std::vector<learn::Record>& recs, double threshold) {
+  InitStats s;
+  s.name = name;
+  s.tasks = static_cast<int>(recs.size());
+  std::vector<double> costs, forces, plan;
+  const double limits[4] = {0, 5, 25, 100};
+  for (const learn::Record& r : recs) {
+    const double k = iterations_to_converge(r, threshold);
+    s.iters_to_converge.push_back(k);
+    for (int i = 0; i < 4; ++i) s.within[i] += k <= limits[i] ? 1.0 : 0.0;
+    if (converged(r)) {
+      costs.push_back(r.cost);
+      if (r.cost > threshold) s.outlier += 1;
+    } else {
+      s.failed += 1;
+    }
+    forces.push_back(r.max_force_n);
+    plan.push_back(r.init_ms + r.solve_ms);
+  }
+  const double n = std::max(1, s.tasks);
+  for (double& w : s.within) w /= n;
+  s.outlier /= n;
+  s.failed /= n;
+  s.median_iters = quantile(s.iters_to_converge, 0.5);
+  s.p90_iters = quantile(s.iters_to_converge, 0.9);
+  const double qs[5] = {0.1, 0.25, 0.5, 0.75, 0.9};
+  for (int i = 0; i < 5; ++i) s.cost_q[i] = quantile(costs, qs[i]);
+  s.max_force = forces.empty() ? 0 : *std::max_element(forces.begin(), forces.end());
+  s.max_force_median = quantile(forces, 0.5);
+  s.plan_ms_median = quantile(plan, 0.5);
+  s.plan_ms_p90 = quantile(plan, 0.9);
+  return s;
+}
+
+bool write_eval_plots(const std::string& dir, const std::vector<InitStats>& stats,
+                      const std::vector<std::vector<learn::Record>>& recs, double threshold) {
+  // One data file per initializer: iterations to converge (inf -> 101), final cost, max force.
+  for (size_t i = 0; i < stats.size(); ++i) {
+    std::FILE* f = std::fopen((dir + "/" + stats[i].name + ".dat").c_str(), "w");
+    if (!f) return false;
+    std::fprintf(f, "# iterations_to_converge cost max_force_n converged\n");
+    for (size_t k = 0; k < recs[i].size(); ++k) {
+      const double it = stats[i].iters_to_converge[k];
+      std::fprintf(f, "%g %.9g %.6g %d\n", std::isfinite(it) ? it : 101.0, recs[i][k].cost,
+                   recs[i][k].max_force_n, converged(recs[i][k]) ? 1 : 0);
+    }
+    std::fclose(f);
+  }
+  const std::string script = dir + "/plot.gp";
+  std::FILE* f = std::fopen(script.c_str(), "w");
+  if (!f) return false;
+  std::fprintf(f,
+               "set terminal pngcairo size 1500,500 font ',10' noenhanced\n"
+               "set output '%s/eval.png'\n"
+               "set multiplot layout 1,3 title 'stride train eval: %zu initializers, %d tasks each (cost threshold %.4g)'\n"
+               "set grid\nset key bottom right\n",
+               dir.c_str(), stats.size(), stats.empty() ? 0 : stats[0].tasks, threshold);
+  auto plot = [&](const char* xlabel, int column, bool logx) {
+    std::fprintf(f, "set xlabel '%s'\nset ylabel 'fraction of tasks'\n%s\nplot ", xlabel,
+                 logx ? "set logscale x" : "unset logscale x");
+    for (size_t i = 0; i < stats.size(); ++i) {
+      std::fprintf(f, "%s'%s/%s.dat' using %d:(1.0/%d) smooth cumulative with steps lw 2 title '%s'",
+                   i ? ", " : "", dir.c_str(), stats[i].name.c_str(), column, std::max(1, stats[i].tasks),
+                   stats[i].name.c_str());
+    }
+    std::fprintf(f, "\n");
+  };
+  plot("iterations to a feasible, non-outlier plan (101: never)", 1, false);
+  plot("final cost", 2, true);
+  plot("max contact force [N]", 3, false);
+  std::fprintf(f, "unset multiplot\n");
+  std::fclose(f);
+  const std::string cmd = "gnuplot '" + script + "' 2>'" + dir + "/plot.err'";
+  return std::system(cmd.c_str()) == 0;
+}
+
+int train_eval(int argc, char** argv) {
+  Args args("stride train eval",
+            "Compares the heuristic and learned initializers on held-out tasks (another seed than\n"
+            "the training's): each solves every task (heuristic: the full costed solve; learned:\n"
+            "projection of the guess onto the constraints) and the statistics are read from the\n"
+            "per-iteration traces. A task converges at the first iterate feasible to 1e-4 whose cost\n"
+            "is at most the filter threshold (from the shipped weights' .txt, or --threshold).");
+  add_common(args);
+  args.option("tasks", "N", "held-out tasks", "200")
+      .option("seed", "S", "task seed (not the training seed)", "1001")
+      .option("weights", "FILES", "earlier cycles' weights, comma-separated: cycle1, cycle2, ...")
+      .option("iters", "N", "iteration limit", "100")
+      .option("jobs", "J", "worker processes", "2")
+      .option("threshold", "COST", "filter threshold (default: weights/<name>.bin.txt)")
+      .option("learned-mode", "MODE", "project or full", "project")
+      .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
+      .flag("no-shipped", "leave out the shipped (embedded) weights")
+      .flag("json", "print the comparison as JSON");
+  int code = 0;
+  if (!args.parse(argc, argv, 3, code)) return code;
+  const terrain::TerrainKind env = parse_env(args);
+  const std::string env_name(terrain::terrain_name(env));
+  Problem p(env, args.get("board"));
+  const std::string out = args.get("out");
+  make_dirs(out);
+  const std::string lmode = args.get("learned-mode");
+  if (lmode != "project" && lmode != "full") throw UsageError("--learned-mode '" + lmode + "': expected project or full");
+
+  struct Entry {
+    std::string name, weights;
+  };
+  std::vector<Entry> entries = {{"heuristic", ""}};
+  if (args.has("weights")) {
+    std::stringstream ss(args.get("weights"));
+    std::string item;
+    int k = 1;
+    while (std::getline(ss, item, ',')) {
+      if (!file_exists(item)) throw UsageError("--weights: " + item + ": no such file");
+      entries.push_back({"cycle" + std::to_string(k++), item});
+    }
+  }
+  const std::string shipped = resolve_data_path("weights/" + learn::weights_name(p.spec) + ".bin");
+  if (!args.flag_set("no-shipped")) entries.push_back({"learned", "embedded"});
+
+  double threshold = 0;
+  if (args.has("threshold")) {
+    threshold = args.get_double("threshold", 1e-12, 1e30);
+  } else {
+    std::optional<double> t = read_threshold(shipped);
+    for (size_t i = entries.size(); !t && i-- > 1;) t = read_threshold(entries[i].weights);
+    if (!t) throw UsageError("no cost threshold: give --threshold (no " + shipped + ".txt)");
+    threshold = *t;
+  }
+
+  std::vector<InitStats> stats;
+  std::vector<std::vector<learn::Record>> all;
+  for (const Entry& e : entries) {
+    GenConfig g;
+    g.env = env;
+    g.board = args.get("board");
+    g.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
+    g.tasks = args.get_int("tasks", 1, 1000000);
+    g.jobs = static_cast<int>(args.get_int("jobs", 1, 64));
+    g.iters = static_cast<int>(args.get_int("iters", 1, 10000));
+    g.weights = e.weights;
+    g.project = !e.weights.empty() && lmode == "project";
+    g.out = out + "/" + e.name;
+    g.label = env_name + " eval " + e.name;
+    run_gen(g);
+    learn::DatasetHeader h;
+    std::vector<learn::Record> recs = read_all({g.out}, &h);
+    std::sort(recs.begin(), recs.end(), [](const learn::Record& a, const learn::Record& b) { return a.index < b.index; });
+    recs.erase(std::remove_if(recs.begin(), recs.end(), [&](const learn::Record& r) { return r.index >= g.tasks; }),
+               recs.end());
+    stats.push_back(stats_for(e.name, recs, threshold));
+    all.push_back(std::move(recs));
+  }
+  const bool plotted = write_eval_plots(out, stats, all, threshold);
+
+  if (args.flag_set("json")) {
+    JsonWriter w;
+    w.begin_object()
+        .field("env", env_name)
+        .field("tasks", static_cast<long>(args.get_int("tasks", 1, 1000000)))
+        .field("seed", static_cast<long>(args.get_int("seed", 0, 1L << 40)))
+        .field("cost_threshold", threshold)
+        .field("iterations_limit", static_cast<long>(args.get_int("iters", 1, 10000)))
+        .field("learned_mode", lmode);
+    w.key("initializers").begin_array();
+    for (const InitStats& s : stats) {
+      w.begin_object().field("name", s.name).field("tasks", s.tasks);
+      w.key("converged_within").begin_object();
+      const char* keys[4] = {"0", "5", "25", "100"};
+      for (int i = 0; i < 4; ++i) w.field(keys[i], s.within[i]);
+      w.end_object();
+      w.field("median_iters", s.median_iters).field("p90_iters", s.p90_iters);
+      w.key("cost_quantiles").begin_object();
+      const char* qk[5] = {"p10", "p25", "p50", "p75", "p90"};
+      for (int i = 0; i < 5; ++i) w.field(qk[i], s.cost_q[i]);
+      w.end_object();
+      w.field("max_force_n", s.max_force)
+          .field("max_force_median_n", s.max_force_median)
+          .field("outlier_fraction", s.outlier)
+          .field("failed_fraction", s.failed)
+          .field("plan_ms_median", s.plan_ms_median)
+          .field("plan_ms_p90", s.plan_ms_p90)
+          .end_object();
+    }
+    w.end_array();
+    w.field("plot", plotted ? out + "/eval.png" : std::string("")).end_object();
+    std::printf("%s\n", w.str().c_str());
+  } else {
+    std::printf("stride train eval: %s, %d held-out tasks, cost threshold %.4g\n", env_name.c_str(),
+                stats.empty() ? 0 : stats[0].tasks, threshold);
+    std::printf("%-10s %6s %6s %6s %6s %7s %7s %9s %9s %8s %8s %9s %9s\n", "init", "<=0", "<=5", "<=25", "<=100",
+                "med_it", "p90_it", "cost_p50", "cost_p90", "fmax_N", "outlier", "plan_p50", "plan_p90");
+    for (const InitStats& s : stats) {
+      std::printf("%-10s %6.3f %6.3f %6.3f %6.3f %7.1f %7.1f %9.4g %9.4g %8.0f %8.3f %8.0fms %8.0fms\n", s.name.c_str(),
+                  s.within[0], s.within[1], s.within[2], s.within[3], s.median_iters, s.p90_iters, s.cost_q[2],
+                  s.cost_q[4], s.max_force, s.outlier, s.plan_ms_median, s.plan_ms_p90);
+    }
+    std::printf("%s\n", plotted ? ("plot: " + out + "/eval.png").c_str() : "plot: gnuplot failed");
+  }
+  return 0;
+}
+
+}  // namespace
+
+int verb_train(int argc, char** argv) {
+  struct Sub {
+    const char* name;
+    int (*run)(int, char**);
+    const char* summary;
+  };
+  static const Sub subs[] = {
+      {"gen", train_gen, "solve sampled tasks from an initializer, store the outcomes"},
+      {"merge", train_merge, "join the shards of one gen run"},
+      {"fit", train_fit, "filter the outcomes and fit the MLP"},
+      {"cycle", train_cycle, "the paper's Algorithm 1: heuristic data, fit, re-optimize, refit"},
+      {"export", train_export, "check and copy weights to weights/<gait>_<terrain>.bin"},
+      {"eval", train_eval, "heuristic vs learned initializers on held-out tasks"},
+  };
+  if (argc >= 3) {
+    for (const Sub& s : subs) {
+      if (std::strcmp(argv[2], s.name) == 0) return s.run(argc, argv);
+    }
+  }
+  const bool help = argc >= 3 && (std::strcmp(argv[2], "--help") == 0 || std::strcmp(argv[2], "-h") == 0);
+  std::FILE* o = help ? stdout : stderr;
+  if (argc >= 3 && !help) std::fprintf(o, "stride train: unknown step '%s'\n\n", argv[2]);
+  std::fprintf(o, "usage: stride train STEP [options]   (offline learned-initialization pipeline)\n\nsteps:\n");
+  for (const Sub& s : subs) std::fprintf(o, "  %-7s %s\n", s.name, s.summary);
+  std::fprintf(o, "\n'stride train STEP --help' describes a step's options.\n");
+  return help ? 0 : 2;
+}
+
+}  // namespace stride::app

@@ -1,0 +1,127 @@
+// stride train end to end on a small flat-ground run, as a user (or a batch scheduler) runs it:
+// gen with two workers, resume after an interruption without losing or repeating tasks, shards
+// and merge, fit, export, and stride plan from the fitted weights; and the errors for bad input.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <set>
+
+#include "stride/learn/dataset.hpp"
+#include "stride_cli.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string temp_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("stride_train_test_" + name);
+  fs::remove_all(dir);
+  return dir.string();
+}
+
+std::vector<stride::learn::Record> records(const std::string& dir) {
+  std::vector<stride::learn::Record> all;
+  for (const std::string& f : stride::learn::dataset_files(dir)) {
+    std::vector<stride::learn::Record> r = stride::learn::read_dataset(f);
+    all.insert(all.end(), r.begin(), r.end());
+  }
+  return all;
+}
+
+std::set<std::int64_t> indices(const std::vector<stride::learn::Record>& recs) {
+  std::set<std::int64_t> s;
+  for (const auto& r : recs) s.insert(r.index);
+  return s;
+}
+
+// Projection from the heuristic: a flat task in ~0.3 s, enough for the pipeline's plumbing.
+const std::string kGen = "train gen --env flat --mode project --iters 60 --seed 5 ";
+
+TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
+  const std::string dir = temp_dir("pipeline");
+  const Output first = run_stride(kGen + "--tasks 10 --jobs 2 --out " + dir + "/run");
+  ASSERT_EQ(first.exit_code, 0) << first.out;
+  EXPECT_NE(first.out.find("10/10"), std::string::npos) << first.out;  // the progress line
+  std::vector<stride::learn::Record> recs = records(dir + "/run");
+  ASSERT_EQ(recs.size(), 10u);
+  EXPECT_EQ(indices(recs).size(), 10u);
+  for (const auto& r : recs) {
+    EXPECT_EQ(r.status, 0) << r.index;  // converged
+    EXPECT_LE(r.max_violation, 1e-4);
+    EXPECT_EQ(r.task, stride::learn::sample_task(stride::terrain::TerrainKind::kFlat, 5, r.index));
+  }
+
+  // Interrupted: a torn record at the end of one part, and the run asked for more tasks.
+  const std::vector<std::string> parts = stride::learn::dataset_files(dir + "/run");
+  ASSERT_EQ(parts.size(), 2u);  // one per worker
+  fs::resize_file(parts[0], fs::file_size(parts[0]) - 100);
+  const Output resumed = run_stride(kGen + "--tasks 12 --jobs 2 --out " + dir + "/run");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.out;
+  recs = records(dir + "/run");
+  EXPECT_EQ(recs.size(), 12u);  // the torn task solved again, two new ones, nothing twice
+  EXPECT_EQ(indices(recs).size(), 12u);
+  const Output again = run_stride(kGen + "--tasks 12 --jobs 2 --out " + dir + "/run");
+  EXPECT_NE(again.out.find("already solved"), std::string::npos) << again.out;
+  EXPECT_EQ(records(dir + "/run").size(), 12u);
+
+  // Shards on "two machines" cover the same tasks; merge joins them.
+  for (int k = 0; k < 2; ++k) {
+    const Output o = run_stride(kGen + "--tasks 12 --jobs 1 --shard " + std::to_string(k) + "/2 --out " +
+                                dir + "/shard" + std::to_string(k));
+    ASSERT_EQ(o.exit_code, 0) << o.out;
+  }
+  const Output merged = run_stride("train merge --out " + dir + "/merged.bin --data " + dir + "/shard0 --data " +
+                                   dir + "/shard1");
+  ASSERT_EQ(merged.exit_code, 0) << merged.out;
+  const std::vector<stride::learn::Record> m = stride::learn::read_dataset(dir + "/merged.bin");
+  ASSERT_EQ(m.size(), 12u);
+  for (size_t i = 0; i < m.size(); ++i) {
+    EXPECT_EQ(m[i].index, static_cast<std::int64_t>(i));
+    // The same task solved the same way gives the same plan on any machine.
+    for (const auto& r : recs) {
+      if (r.index == m[i].index) EXPECT_LT((r.x - m[i].x).cwiseAbs().maxCoeff(), 1e-9) << r.index;
+    }
+  }
+
+  // Fit a small net, export it, plan from it.
+  const Output fit = run_stride("train fit --env flat --data " + dir + "/merged.bin --hidden 16,16 --epochs 40 --out " +
+                                dir + "/net.bin");
+  ASSERT_EQ(fit.exit_code, 0) << fit.out;
+  EXPECT_NE(read_file(dir + "/net.bin.txt").find("cost_threshold"), std::string::npos);
+  const Output exported = run_stride("train export --env flat --weights " + dir + "/net.bin --to " + dir);
+  ASSERT_EQ(exported.exit_code, 0) << exported.out;
+  EXPECT_TRUE(fs::exists(dir + "/trot_flat.bin"));
+  const Output plan = run_stride("plan --env flat --task -0.8,0.2,0.1 --init learned --weights " + dir +
+                                 "/trot_flat.bin --json");
+  EXPECT_EQ(json_value(plan.out, "init"), "learned") << plan.out;
+  EXPECT_EQ(json_value(plan.out, "status"), "converged") << plan.out;
+  EXPECT_EQ(plan.exit_code, 0);
+  fs::remove_all(dir);
+}
+
+TEST(TrainTest, BadInputGivesClearErrors) {
+  const std::string dir = temp_dir("errors");
+  Output o = run_stride(kGen + "--tasks 2 --shard 3/2 --out " + dir);
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_NE(o.out.find("--shard '3/2'"), std::string::npos) << o.out;
+  o = run_stride("train gen --env moon --out " + dir);
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_NE(o.out.find("--env 'moon'"), std::string::npos) << o.out;
+  o = run_stride("train nosuchstep");
+  EXPECT_EQ(o.exit_code, 2);
+  // A run into a directory holding another run's data is refused, naming the file.
+  ASSERT_EQ(run_stride(kGen + "--tasks 1 --jobs 1 --out " + dir).exit_code, 0);
+  o = run_stride("train gen --env flat --mode project --iters 60 --seed 6 --tasks 1 --jobs 1 --out " + dir);
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.out.find("another run"), std::string::npos) << o.out;
+  // Weights for another layout: stride plan names the file.
+  const Output net = run_stride("train fit --env flat --data " + dir + " --out " + dir + "/x.bin");
+  EXPECT_NE(net.exit_code, 0);  // one task is not enough to fit
+  EXPECT_NE(net.out.find("fewer than 8"), std::string::npos) << net.out;
+  o = run_stride("plan --env single_pallet --task -1,0,0 --init learned --weights " + dir + "/part-0-of-1-w0.bin");
+  EXPECT_EQ(o.exit_code, 1);
+  EXPECT_NE(o.out.find("part-0-of-1-w0.bin"), std::string::npos) << o.out;
+  fs::remove_all(dir);
+}
+
+}  // namespace
