@@ -11,7 +11,7 @@ DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev l
                 libgtest-dev libgmock-dev libode-dev gnuplot-nox coinor-libipopt-dev \
                 libatlas3-base
 
-.PHONY: all deps configure build test run bench check fuzz clean format
+.PHONY: all deps configure build test run bench check fig5 fuzz clean format
 
 all: build
 
@@ -41,6 +41,16 @@ run: build
 
 bench: build
 	$(BUILD)/stride bench model
+
+# The paper's Fig. 5 on this machine: the single-pallet climb planned without and with the
+# analytic costs, contact forces and base angular velocity side by side (build/fig5/fig5.png).
+FIG5_TASK ?= -1.0,0.0,0.0
+fig5: build
+	mkdir -p $(BUILD)/fig5
+	$(BUILD)/stride plan --env single_pallet --task $(FIG5_TASK) --no-costs --json --out $(BUILD)/fig5/no_costs > $(BUILD)/fig5-no_costs.json || true
+	$(BUILD)/stride plan --env single_pallet --task $(FIG5_TASK) --json --out $(BUILD)/fig5/costs > $(BUILD)/fig5-costs.json
+	gnuplot -e "d='$(BUILD)/fig5'" sim/fig5.gp
+	@echo "wrote $(BUILD)/fig5/fig5.png"
 
 check: build
 	$(BUILD)/stride check --board boards/anymal_c --calib calib/anymal_c_sim

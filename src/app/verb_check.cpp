@@ -1,6 +1,8 @@
 // stride check: load a board and a calibration with full validation, build the model from the
 // URDF, and print what a person checks before flashing: mass, joints, buses, stance height.
 #include <cstdio>
+#include <string>
+#include <vector>
 
 #include "stride/app/cli.hpp"
 #include "stride/app/json.hpp"
@@ -8,7 +10,10 @@
 #include "stride/config/board.hpp"
 #include "stride/config/calibration.hpp"
 #include "stride/config/summary.hpp"
+#include "stride/learn/embedded_weights.hpp"
+#include "stride/learn/initializer.hpp"
 #include "stride/model/algorithms.hpp"
+#include "stride/nlp/scenario.hpp"
 
 namespace stride::app {
 
@@ -29,6 +34,22 @@ int verb_check(int argc, char** argv) {
   model::Data data(model);
   const model::ConfigVector q = model::nominal_standing_configuration(model, board);
   const model::SingleRigidBody body = model::composite_inertia(model, data, q);
+
+  // The learned initializers built into this binary, each against the NLP it is for (throws,
+  // naming the file, when one was trained for another layout).
+  std::vector<std::string> weights;
+  const nlp::RobotParams robot = nlp::robot_params_from_board(board);
+  for (auto env : {terrain::TerrainKind::kFlat, terrain::TerrainKind::kSinglePallet, terrain::TerrainKind::kDoublePallet}) {
+    const terrain::HeightMap map(env, learn::kCanonicalPallet);
+    const nlp::Formulation f(nlp::scenario_spec(env, true), robot, map);
+    const std::string name = learn::weights_name(f.spec());
+    for (const learn::EmbeddedWeights& w : learn::embedded_weights()) {
+      if (name == w.name) {
+        learn::LearnedInitializer::embedded(f);
+        weights.push_back(name);
+      }
+    }
+  }
 
   if (args.flag_set("json")) {
     JsonWriter w;
@@ -53,6 +74,9 @@ int verb_check(int argc, char** argv) {
     }
     w.end_array();
     w.key("camera").begin_object().field("width", calib.camera.image_width).field("height", calib.camera.image_height).end_object();
+    w.key("learned_initializers").begin_array();
+    for (const std::string& n : weights) w.value(n);
+    w.end_array();
     w.key("inertia_about_com_kgm2").begin_array();
     for (int k = 0; k < 3; ++k) w.value(body.inertia_about_com(k, k));
     w.end_array();
@@ -68,6 +92,8 @@ int verb_check(int argc, char** argv) {
               q[2], body.com_in_base.x(), body.com_in_base.y(), body.com_in_base.z(),
               body.inertia_about_com(0, 0), body.inertia_about_com(1, 1),
               body.inertia_about_com(2, 2));
+  std::printf("learned initializers (layout checked): %s\n", weights.empty() ? "none" : "");
+  for (const std::string& n : weights) std::printf("  weights/%s.bin\n", n.c_str());
   std::printf("OK\n");
   return 0;
 }

@@ -102,6 +102,9 @@ int verb_plan(int argc, char** argv) {
       .option("weights", "FILE", "learned: a weights file instead of the built-in ones")
       .flag("refine", "learned: run the costed solve from the guess (default: only project it onto the constraints)")
       .option("iters", "N", "Ipopt iteration limit", "100")
+      .option("proximity", "W", "learned: weight of the distance to the guess in the projection", "10")
+      .option("projection-cost", "W", "learned: weight of the costs in the projection", "0.3")
+      .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .flag("fix-phases", "do not optimize the phase durations")
       .flag("fix-feet", "fix phase durations and footholds (only swing heights adapt)")
@@ -144,9 +147,12 @@ int verb_plan(int argc, char** argv) {
   problem.set_task(task);
   nlp::SolverOptions options;
   options.max_iter = iters;
+  options.print_level = static_cast<int>(args.get_int("print-level", 0, 12));
   // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
   options.project_only = learned && !args.flag_set("refine");
+  options.proximity_weight = args.get_double("proximity", 0.0, 1e6);
+  options.projection_cost_weight = args.get_double("projection-cost", 0.0, 1e6);
   nlp::Solver solver(problem, options);
   Eigen::VectorXd x0(problem.num_variables());
   double init_ms = 0.0, init_violation = 0.0;

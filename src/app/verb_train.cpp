@@ -97,13 +97,17 @@ struct GenConfig {
   int shard = 0, shards = 1, jobs = 2, iters = 100;
   std::string weights;  // empty: heuristic; "embedded" or a file: learned
   bool project = false; // solve mode: project the guess onto the constraints only
+  double proximity = 10.0;        // project mode: weight of the distance to the guess
+  double projection_cost = 0.3;   // project mode: weight of the costs beside the distance
   std::string out;
   bool quiet = false;
   std::string label;    // for the progress line
   std::string init_tag() const {
     std::string t = weights.empty() ? "heuristic" : "learned:" + weights;
     if (t.size() > 48) t = "learned:..." + t.substr(t.size() - 37);
-    return t + (project ? "/project" : "/full");
+    char w[32];
+    std::snprintf(w, sizeof w, "/project:%g,%g", proximity, projection_cost);
+    return t + (project ? w : "/full");
   }
 };
 
@@ -134,6 +138,8 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     nlp::SolverOptions options;
     options.max_iter = c.iters;
     options.project_only = c.project;
+    options.proximity_weight = c.proximity;
+    options.projection_cost_weight = c.projection_cost;
     nlp::Solver solver(p.nlp, options);
     learn::DatasetWriter writer(path, header_for(c, p.nlp));
     Eigen::VectorXd x0(p.nlp.num_variables());
@@ -501,6 +507,8 @@ GenConfig gen_config(const Args& args) {
   const std::string mode = args.get("mode");
   if (mode != "full" && mode != "project") throw UsageError("--mode '" + mode + "': expected full or project");
   c.project = mode == "project";
+  c.proximity = args.get_double("proximity", 0.0, 1e6);
+  c.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
   if (!args.has("out")) throw UsageError("--out DIR is required");
   c.out = args.get("out");
   return c;
@@ -519,6 +527,8 @@ int train_gen(int argc, char** argv) {
       .option("init", "INIT", "heuristic or learned", "heuristic")
       .option("weights", "FILE", "learned: weights file (default: the embedded ones)")
       .option("mode", "MODE", "full (feasibility, costs, polish) or project (stop when feasible)", "full")
+      .option("proximity", "W", "project: weight of the distance to the guess", "10")
+      .option("projection-cost", "W", "project: weight of the costs beside the distance to the guess", "0.3")
       .option("iters", "N", "iteration limit per task", "100")
       .option("shard", "K/N", "this machine's shard", "0/1")
       .option("jobs", "J", "worker processes", "2")
@@ -635,7 +645,9 @@ int train_cycle(int argc, char** argv) {
       .option("seed", "S", "task seed", "1")
       .option("loops", "L", "retraining loops after the first fit", "1")
       .option("nh", "N", "iterations from the heuristic", "100")
-      .option("ntheta", "N", "iterations from the learned guess", "25")
+      .option("ntheta", "N", "iterations from the learned guess", "50")
+      .option("cycle-proximity", "W", "weight of the distance to the guess in the re-optimization", "1")
+      .option("cycle-projection-cost", "W", "weight of the costs in the re-optimization from the guess", "1")
       .option("jobs", "J", "worker processes", "2")
       .option("hidden2", "SIZES", "first fit's hidden layers", "256,256")
       .option("hidden3", "SIZES", "later fits' hidden layers", "256,256,256")
@@ -658,6 +670,8 @@ int train_cycle(int argc, char** argv) {
   const int loops = static_cast<int>(args.get_int("loops", 0, 100));
   const int nh = static_cast<int>(args.get_int("nh", 1, 10000));
   const int nt = static_cast<int>(args.get_int("ntheta", 1, 10000));
+  const double cycle_projection_cost = args.get_double("cycle-projection-cost", 0.0, 1e6);
+  const double cycle_proximity = args.get_double("cycle-proximity", 0.0, 1e6);
   FitConfig f;
   {
     // fit_options reads --seed; cycle's fit seed is --fit-seed.
@@ -680,6 +694,12 @@ int train_cycle(int argc, char** argv) {
     g.out = dir + "/cycle" + std::to_string(l);
     g.iters = l == 0 ? nh : nt;
     g.weights = l == 0 ? "" : dir + "/cycle" + std::to_string(l) + ".bin";
+    // From the learned guess: its projection with the costs at full weight beside the distance
+    // (lower costs than the heuristic's solve, measured, in 15-45 iterations); from the heuristic
+    // the full costed solve.
+    g.project = l > 0;
+    g.proximity = cycle_proximity;
+    g.projection_cost = cycle_projection_cost;
     g.label = std::string(terrain::terrain_name(g.env)) + " cycle" + std::to_string(l);
     std::fprintf(stderr, "== %s: %lld tasks from %s, %d iterations\n", g.label.c_str(),
                  static_cast<long long>(g.tasks), l == 0 ? "the heuristic" : g.weights.c_str(), g.iters);
@@ -838,6 +858,8 @@ int train_eval(int argc, char** argv) {
       .option("jobs", "J", "worker processes", "2")
       .option("threshold", "COST", "filter threshold (default: weights/<name>.bin.txt)")
       .option("learned-mode", "MODE", "project or full", "project")
+      .option("proximity", "W", "learned, project: weight of the distance to the guess", "10")
+      .option("projection-cost", "W", "learned, project: weight of the costs beside the distance", "0.3")
       .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
       .flag("json", "print the comparison as JSON");
@@ -889,6 +911,8 @@ int train_eval(int argc, char** argv) {
     g.iters = static_cast<int>(args.get_int("iters", 1, 10000));
     g.weights = e.weights;
     g.project = !e.weights.empty() && lmode == "project";
+    g.proximity = args.get_double("proximity", 0.0, 1e6);
+    g.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
     g.out = out + "/" + e.name;
     g.label = env_name + " eval " + e.name;
     run_gen(g);

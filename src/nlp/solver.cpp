@@ -265,6 +265,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   Ipopt::OptionsList& o = *s.app->Options();
   o.SetIntegerValue("print_level", options.print_level);
   o.SetStringValue("sb", "yes");  // no banner
+  if (options.print_level >= 5) o.SetStringValue("print_timing_statistics", "yes");
   o.SetIntegerValue("max_iter", options.max_iter);
   o.SetNumericValue("tol", options.tol);
   o.SetNumericValue("constr_viol_tol", options.constraint_tol);

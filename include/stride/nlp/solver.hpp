@@ -32,12 +32,14 @@ struct SolverOptions {
   // The projection's objective: proximity_weight/2 times the squared distance from the guess in
   // the solver's scaled units (forces in quarter weights), so the projection is the nearest
   // feasible point and keeps what the guess got right; 0: no objective (any feasible point).
-  double proximity_weight = 1.0;
+  double proximity_weight = 10.0;
   // Plus this times the problem's costs: the distance alone lets the projection slide a foothold
   // onto a step edge (where the smoothed terrain meets any height) or roughen the forces; a little
-  // of the costs keeps what they were fitted for (measured on the single pallet: edge cost 98 ->
-  // 0.2..2, plan cost 105 -> 6..10 at 0.01; lower costs but 2-3 times the iterations at 1.0).
-  double projection_cost_weight = 0.03;
+  // of the costs keeps what they were fitted for. Measured on the single pallet (proximity 1):
+  // edge cost 98 -> 0.2..2 and plan cost 105 -> 6..10 at 0.01, lower costs than the heuristic's
+  // solve but 2-3 times the iterations at 1.0. Both weights 10 times larger (10, 0.3) took 12-15
+  // iterations where (1, 0.03) took 13-21, and 10 times smaller took more.
+  double projection_cost_weight = 0.3;
   int print_level = 0;
   double max_cpu_s = 30.0;
 };
