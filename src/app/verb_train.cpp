@@ -603,6 +603,11 @@ void fit_options(const Args& args, FitConfig& c) {
   c.options.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
   c.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
   c.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
+  c.options.weight_decay = args.get_double("weight-decay", 0.0, 1.0);
+  c.options.activation = args.get("activation") == "relu" ? learn::Activation::kRelu : learn::Activation::kTanh;
+  if (args.get("activation") != "relu" && args.get("activation") != "tanh") {
+    throw UsageError("--activation '" + args.get("activation") + "': expected tanh or relu");
+  }
   c.category_weights = parse_reals(args.get("category-weights"), "category-weights", nlp::kNumCategories);
 }
 
@@ -618,6 +623,8 @@ int train_fit(int argc, char** argv) {
       .option("hidden", "SIZES", "hidden layer sizes", "256,256")
       .option("epochs", "N", "epoch limit", "3000")
       .option("learning-rate", "LR", "Adam step size", "0.001")
+      .option("weight-decay", "L2", "L2 penalty on the weights", "0")
+      .option("activation", "ACT", "tanh or relu", "tanh")
       .option("category-weights", "W", "loss weights: base linear, base angular, feet, forces, timing", "4,1,1,2,4")
       .option("seed", "S", "initialization and shuffling seed", "1");
   int code = 0;
@@ -825,8 +832,9 @@ bool write_eval_plots(const std::string& dir, const std::vector<InitStats>& stat
                "set grid\nset key bottom right\n",
                dir.c_str(), stats.size(), stats.empty() ? 0 : stats[0].tasks, threshold);
   auto plot = [&](const char* xlabel, int column, bool logx) {
-    std::fprintf(f, "set xlabel '%s'\nset ylabel 'fraction of tasks'\n%s\nplot ", xlabel,
-                 logx ? "set logscale x" : "unset logscale x");
+    std::fprintf(f, "set xlabel '%s'\nset ylabel 'fraction of tasks'\nset yrange [0:1.02]\n%s\n%s\nplot ", xlabel,
+                 logx ? "set logscale x" : "unset logscale x",
+                 column == 1 ? "set xrange [0:102]" : "set autoscale x");
     for (size_t i = 0; i < stats.size(); ++i) {
       std::fprintf(f, "%s'%s/%s.dat' using %d:(1.0/%d) smooth cumulative with steps lw 2 title '%s'",
                    i ? ", " : "", dir.c_str(), stats[i].name.c_str(), column, std::max(1, stats[i].tasks),
