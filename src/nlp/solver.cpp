@@ -296,6 +296,15 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool two_phase = costs && s.options.two_phase && !project;
   a.x0() = x0;
   a.set_stop_when_feasible(project);
+  // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
+  // small bound pushes keep Ipopt from first moving it into the interior (measured on four
+  // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
+  // small pushes, or a smaller mu_init, took more).
+  o.SetStringValue("mu_strategy", project ? "monotone" : "adaptive");
+  o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
+  for (const char* name : {"bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac"}) {
+    o.SetNumericValue(name, project ? 1e-6 : 1e-2);
+  }
   a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);
   a.start_clock();
   Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);
