@@ -35,6 +35,8 @@
 #include "stride/config/board.hpp"
 #include "stride/core/clock.hpp"
 #include "stride/learn/dataset.hpp"
+#include "stride/learn/embedded_weights.hpp"
+#include "stride/learn/eval_stats.hpp"
 #include "stride/learn/fit.hpp"
 #include "stride/learn/initializer.hpp"
 #include "stride/nlp/formulation.hpp"
@@ -44,7 +46,6 @@
 namespace stride::app {
 namespace {
 
-constexpr double kTol = 1e-4;  // the solver's constraint tolerance: "converged"
 
 terrain::TerrainKind parse_env(const Args& args) {
   terrain::TerrainKind env{};
@@ -75,18 +76,23 @@ bool file_exists(const std::string& path) {
 }
 
 // The problem of one environment, as `stride plan` builds it, with the pallet at the canonical
-// pose the training data use.
+// pose the training data use (or another, for evaluation).
 struct Problem {
   nlp::ProblemSpec spec;
   nlp::RobotParams robot;
   terrain::HeightMap map;
   nlp::Formulation nlp;
-  Problem(terrain::TerrainKind env, const std::string& board_dir)
+  Problem(terrain::TerrainKind env, const std::string& board_dir,
+          const terrain::PalletPose& pallet = learn::kCanonicalPallet)
       : spec(nlp::scenario_spec(env, true)),
         robot(nlp::robot_params_from_board(config::load_board(resolve_data_path(board_dir)))),
-        map(env, learn::kCanonicalPallet),
+        map(env, pallet),
         nlp(spec, robot, map) {}
 };
+
+bool canonical(const terrain::PalletPose& p) {
+  return p.x == learn::kCanonicalPallet.x && p.y == learn::kCanonicalPallet.y && p.yaw == learn::kCanonicalPallet.yaw;
+}
 
 // How a gen run initializes and solves.
 struct GenConfig {
@@ -96,20 +102,40 @@ struct GenConfig {
   std::int64_t first = 0, tasks = 0;
   int shard = 0, shards = 1, jobs = 2, iters = 100;
   std::string weights;  // empty: heuristic; "embedded" or a file: learned
+  std::uint64_t weights_hash = 0;  // of the weights' bytes (set by run_gen)
   bool project = false; // solve mode: project the guess onto the constraints only
   double proximity = 10.0;        // project mode: weight of the distance to the guess
   double projection_cost = 0.3;   // project mode: weight of the costs beside the distance
+  terrain::PalletPose pallet = learn::kCanonicalPallet;
   std::string out;
   bool quiet = false;
   std::string label;    // for the progress line
+  // The weights by their content, not their path: new weights under an old name are another run.
   std::string init_tag() const {
-    std::string t = weights.empty() ? "heuristic" : "learned:" + weights;
-    if (t.size() > 48) t = "learned:..." + t.substr(t.size() - 37);
-    char w[32];
-    std::snprintf(w, sizeof w, "/project:%g,%g", proximity, projection_cost);
-    return t + (project ? w : "/full");
+    char b[64];
+    std::string t = "heuristic";
+    if (!weights.empty()) {
+      std::snprintf(b, sizeof b, "learned:%016llx", static_cast<unsigned long long>(weights_hash));
+      t = b;
+    }
+    std::snprintf(b, sizeof b, "/project:%g,%g", proximity, projection_cost);
+    t += project ? b : "/full";
+    if (!canonical(pallet)) t += "@pallet";  // not training data (fit refuses it)
+    return t;
   }
 };
+
+// What else shapes an outcome: the costs, the solver's settings, the pallet pose.
+std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
+  const nlp::CostWeights& w = spec.costs;
+  const nlp::SolverOptions o;
+  const double v[] = {w.base_z_velocity, w.base_angular_velocity, w.force, w.normal_force, w.edge,
+                      w.swing_height, w.derivative_weight, w.edge_sigma, o.constraint_tol, o.tol,
+                      static_cast<double>(o.polish_iterations), o.two_phase ? 1.0 : 0.0, o.max_cpu_s,
+                      c.pallet.x, c.pallet.y, c.pallet.yaw};
+  const std::uint64_t h = learn::fnv1a(v, sizeof v);
+  return h == 0 ? 1 : h;
+}
 
 learn::DatasetHeader header_for(const GenConfig& c, const nlp::Formulation& nlp) {
   learn::DatasetHeader h;
@@ -119,7 +145,22 @@ learn::DatasetHeader header_for(const GenConfig& c, const nlp::Formulation& nlp)
   h.seed = c.seed;
   h.env = std::string(terrain::terrain_name(c.env));
   h.init = c.init_tag();
+  h.config_hash = config_hash(c, nlp.spec());
   return h;
+}
+
+// The bytes of the weights a gen uses ("embedded": the ones built in for the problem).
+std::uint64_t weights_hash(const std::string& weights, const nlp::ProblemSpec& spec) {
+  if (weights == "embedded") {
+    const std::string name = learn::weights_name(spec);
+    for (const learn::EmbeddedWeights& w : learn::embedded_weights()) {
+      if (name == w.name) return learn::fnv1a(w.data, w.size);
+    }
+    return 0;  // LearnedInitializer::embedded reports the missing weights
+  }
+  std::ifstream in(weights, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return learn::fnv1a(bytes.data(), bytes.size());
 }
 
 learn::LearnedInitializer load_initializer(const std::string& weights, const nlp::Formulation& nlp) {
@@ -132,7 +173,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
                              const std::string& path, int fd) {
   int code = 0;
   try {
-    Problem p(c.env, c.board);
+    Problem p(c.env, c.board, c.pallet);
     std::optional<learn::LearnedInitializer> learned;
     if (!c.weights.empty()) learned.emplace(load_initializer(c.weights, p.nlp));
     nlp::SolverOptions options;
@@ -147,10 +188,10 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     for (std::int64_t i : indices) {
       rec.index = i;
       rec.task = learn::sample_task(c.env, c.seed, i);
-      p.nlp.set_task(nlp::scenario_task(c.env, rec.task, learn::kCanonicalPallet));
+      p.nlp.set_task(nlp::scenario_task(c.env, rec.task, c.pallet));
       const std::int64_t t0 = core::now_ns();
       if (learned) {
-        learned->guess(rec.task, learn::kCanonicalPallet, x0);
+        learned->guess(rec.task, c.pallet, x0);
       } else {
         p.nlp.heuristic(x0);
       }
@@ -172,6 +213,10 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
   } catch (const std::exception& e) {
     std::fprintf(stderr, "\nstride train gen: worker: %s\n", e.what());
     code = 1;
+  } catch (...) {
+    // Never unwind into the parent's copied stack.
+    std::fprintf(stderr, "\nstride train gen: worker: unknown exception\n");
+    code = 1;
   }
   ::close(fd);
   std::fflush(nullptr);
@@ -192,11 +237,15 @@ std::string format_duration(double s) {
 }
 
 // Runs (or resumes) a gen: returns the number of tasks solved now. Throws on a worker failure.
-std::int64_t run_gen(const GenConfig& c) {
+std::int64_t run_gen(const GenConfig& config) {
+  GenConfig c = config;
   make_dirs(c.out);
-  Problem p(c.env, c.board);
+  Problem p(c.env, c.board, c.pallet);
+  if (!c.weights.empty()) {
+    load_initializer(c.weights, p.nlp);  // fail here, not in every worker
+    c.weights_hash = weights_hash(c.weights, p.spec);
+  }
   const learn::DatasetHeader header = header_for(c, p.nlp);
-  if (!c.weights.empty()) load_initializer(c.weights, p.nlp);  // fail here, not in every worker
   // Finished tasks: every record of this run already in the directory.
   std::set<std::int64_t> done;
   for (const std::string& f : learn::dataset_files(c.out)) {
@@ -234,7 +283,14 @@ std::int64_t run_gen(const GenConfig& c) {
     char name[96];
     std::snprintf(name, sizeof name, "/part-%d-of-%d-w%d.bin", c.shard, c.shards, j);
     const pid_t pid = ::fork();
-    if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+    if (pid < 0) {
+      const std::string err = std::strerror(errno);
+      for (pid_t started : pids) ::kill(started, SIGTERM);
+      for (pid_t started : pids) ::waitpid(started, nullptr, 0);
+      ::close(fds[0]);
+      ::close(fds[1]);
+      throw std::runtime_error("fork: " + err + " (finished tasks are kept in " + c.out + ")");
+    }
     if (pid == 0) {
       ::close(fds[0]);
       gen_worker(c, part, c.out + name, fds[1]);
@@ -316,31 +372,6 @@ std::vector<learn::Record> read_all(const std::vector<std::string>& paths, learn
   return all;
 }
 
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const double pos = q * (v.size() - 1);
-  const size_t i = static_cast<size_t>(pos);
-  const double f = pos - i;
-  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
-}
-
-bool converged(const learn::Record& r) {
-  return r.status == static_cast<int>(nlp::SolveStatus::kConverged) && r.max_violation <= kTol;
-}
-
-// The start of the cost distribution's tail: Tukey's upper fence, Q3 + 1.5 (Q3 - Q1), over the
-// converged outcomes.
-double tail_threshold(const std::vector<learn::Record>& recs) {
-  std::vector<double> costs;
-  for (const learn::Record& r : recs) {
-    if (converged(r)) costs.push_back(r.cost);
-  }
-  if (costs.size() < 8) throw std::runtime_error("fewer than 8 converged outcomes: nothing to fit");
-  const double q1 = quantile(costs, 0.25), q3 = quantile(costs, 0.75);
-  return q3 + 1.5 * (q3 - q1);
-}
-
 std::vector<int> parse_ints(const std::string& text, const std::string& option) {
   std::vector<int> v;
   std::stringstream ss(text);
@@ -398,12 +429,16 @@ double run_fit(const FitConfig& c) {
                              " variables) than the current " + std::string(terrain::terrain_name(c.env)) +
                              " problem (" + std::to_string(p.nlp.num_variables()) + "): regenerate them");
   }
-  const double auto_threshold = tail_threshold(recs);
+  if (h.init.find("@pallet") != std::string::npos) {
+    throw std::runtime_error("the data were solved with the pallet away from the canonical pose (" + h.init +
+                             "): training data must use --pallet 0,0,0");
+  }
+  const double auto_threshold = learn::tail_threshold(recs);
   const double threshold = c.threshold > 0 ? c.threshold : auto_threshold;
   std::vector<const learn::Record*> good;
   int conv = 0;
   for (const learn::Record& r : recs) {
-    if (!converged(r)) continue;
+    if (!learn::converged(r)) continue;
     ++conv;
     if (r.cost <= threshold) good.push_back(&r);
   }
@@ -447,13 +482,15 @@ double run_fit(const FitConfig& c) {
                "# stride train fit report for %s (read by stride train eval: cost_threshold)\n"
                "env %s\ncost_threshold %.17g\nautomatic_threshold %.17g\noutcomes %zu\nconverged %d\nkept %zu\n"
                "hidden %s\nactivation %s\nseed %llu\nepochs %d\nbest_epoch %d\ntrain_loss %.6g\n"
-               "validation_loss %.6g\ncategory_weights %g,%g,%g,%g,%g\nlayout_hash %016llx\ndata_init %s\n",
+               "validation_loss %.6g\ncategory_weights %g,%g,%g,%g,%g\nlayout_hash %016llx\ndata_init %s\n"
+               "data_seed %llu\n",
                c.out.c_str(), std::string(terrain::terrain_name(c.env)).c_str(), threshold, auto_threshold,
                recs.size(), conv, good.size(), hidden.c_str(), learn::activation_name(c.options.activation),
                static_cast<unsigned long long>(c.options.seed), report.epochs, report.best_epoch,
                report.train_loss, report.validation_loss, c.category_weights[0], c.category_weights[1],
                c.category_weights[2], c.category_weights[3], c.category_weights[4],
-               static_cast<unsigned long long>(p.nlp.layout_hash()), h.init.c_str());
+               static_cast<unsigned long long>(p.nlp.layout_hash()), h.init.c_str(),
+               static_cast<unsigned long long>(h.seed));
   std::fclose(f);
   if (!c.quiet) {
     std::fprintf(stderr, "%sfit: %d epochs (best %d): train loss %.4g, validation %.4g in %.0f s; wrote %s\n",
@@ -463,17 +500,29 @@ double run_fit(const FitConfig& c) {
   return threshold;
 }
 
-// The cost threshold recorded by fit next to a weights file ("" when there is none).
-std::optional<double> read_threshold(const std::string& weights_path) {
+// A number fit recorded next to a weights file (cost_threshold, data_seed, ...), if any.
+std::optional<double> read_report(const std::string& weights_path, const std::string& wanted) {
   std::ifstream in(weights_path + ".txt");
   std::string key;
   double value = 0;
   std::string line;
   while (std::getline(in, line)) {
     std::istringstream ls(line);
-    if (ls >> key >> value && key == "cost_threshold") return value;
+    if (ls >> key >> value && key == wanted) return value;
   }
   return std::nullopt;
+}
+
+terrain::PalletPose parse_pallet(const Args& args) {
+  const std::string text = args.get("pallet");
+  terrain::PalletPose p{};
+  char tail = 0;
+  if (std::sscanf(text.c_str(), "%lf,%lf,%lf%c", &p.x, &p.y, &p.yaw, &tail) != 3 || !std::isfinite(p.x) ||
+      !std::isfinite(p.y) || !std::isfinite(p.yaw) || std::abs(p.x) > 100 || std::abs(p.y) > 100 ||
+      std::abs(p.yaw) > M_PI) {
+    throw UsageError("--pallet '" + text + "': expected X,Y,YAW (|X|, |Y| <= 100 m, |YAW| <= pi)");
+  }
+  return p;
 }
 
 void add_common(Args& args) {
@@ -509,6 +558,7 @@ GenConfig gen_config(const Args& args) {
   c.project = mode == "project";
   c.proximity = args.get_double("proximity", 0.0, 1e6);
   c.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
+  c.pallet = parse_pallet(args);
   if (!args.has("out")) throw UsageError("--out DIR is required");
   c.out = args.get("out");
   return c;
@@ -531,6 +581,7 @@ int train_gen(int argc, char** argv) {
       .option("projection-cost", "W", "project: weight of the costs beside the distance to the guess", "0.3")
       .option("iters", "N", "iteration limit per task", "100")
       .option("shard", "K/N", "this machine's shard", "0/1")
+      .option("pallet", "X,Y,YAW", "pallet pose (training data: the canonical 0,0,0)", "0,0,0")
       .option("jobs", "J", "worker processes", "2")
       .option("out", "DIR", "output directory (one part file per shard and worker)");
   int code = 0;
@@ -644,8 +695,11 @@ int train_cycle(int argc, char** argv) {
   Args args("stride train cycle",
             "The paper's Algorithm 1 in DIR: cycle0 = the tasks solved from the heuristic with\n"
             "--nh iterations, fit (2 hidden layers) -> cycle1.bin; then per loop l: the same tasks\n"
-            "re-optimized from cycle<l>.bin's guesses with --ntheta iterations, filter, fit (3 hidden\n"
-            "layers) -> cycle<l+1>.bin. Every step is skipped when its output exists: rerun to resume.");
+            "re-optimized from cycle<l>.bin's guesses, filter with cycle 0's threshold, fit (3 hidden\n"
+            "layers) -> cycle<l+1>.bin. The re-optimization is a projection of the guess with the\n"
+            "costs at --cycle-projection-cost beside the distance (up to --ntheta iterations): the\n"
+            "three-phase costed solve drifts off the constraints and would lose the guess. Every step\n"
+            "is skipped when its output exists: rerun to resume.");
   add_common(args);
   args.option("dir", "DIR", "working directory")
       .option("tasks", "N", "training tasks", "400")
@@ -714,11 +768,21 @@ int train_cycle(int argc, char** argv) {
     const std::string weights = dir + "/cycle" + std::to_string(l + 1) + ".bin";
     if (file_exists(weights)) {
       std::fprintf(stderr, "== %s exists: fit skipped\n", weights.c_str());
+      if (l == 0 && f.threshold <= 0) {
+        if (const std::optional<double> t0 = read_report(weights, "cost_threshold")) f.threshold = *t0;
+      }
       continue;
     }
     f.data = {g.out};
     f.out = weights;
     f.options.hidden = l == 0 ? h2 : h3;
+    // One filter for every cycle: the start of the tail of the heuristic's outcomes (cycle 0),
+    // unless --threshold fixes it (the paper filters each cycle's data by the same cost).
+    if (l > 0 && f.threshold <= 0) {
+      const std::optional<double> t0 = read_report(dir + "/cycle1.bin", "cost_threshold");
+      if (!t0) throw std::runtime_error(dir + "/cycle1.bin.txt: no cost_threshold (refit cycle 0)");
+      f.threshold = *t0;
+    }
     run_fit(f);
   }
   std::printf("cycle done: %s/cycle%d.bin is the latest; `stride train export --env %s --weights ...` ships it\n",
@@ -753,62 +817,7 @@ int train_export(int argc, char** argv) {
 
 // ---- eval ----
 
-struct InitStats {
-  std::string name;
-  int tasks = 0;
-  double within[4] = {};  // 0, 5, 25, 100
-  double median_iters = 0, p90_iters = 0;
-  double cost_q[5] = {};  // 0.1, 0.25, 0.5, 0.75, 0.9 of the final cost (converged outcomes)
-  double max_force = 0, max_force_median = 0;
-  double outlier = 0, failed = 0;
-  double plan_ms_median = 0, plan_ms_p90 = 0;
-  std::vector<double> iters_to_converge;  // inf when never
-};
-
-// The first iteration whose iterate is feasible to the tolerance and not an outlier.
-double iterations_to_converge(const learn::Record& r, double threshold) {
-  for (size_t k = 0; k < r.trace_violation.size(); ++k) {
-    if (std::isnan(r.trace_violation[k])) break;
-    if (r.trace_violation[k] <= kTol && r.trace_cost[k] <= threshold) return static_cast<double>(k);
-  }
-  return std::numeric_limits<double>::infinity();
-}
-
-InitStats stats_for(const std::string& name, const std::vector<learn::Record>& recs, double threshold) {
-  InitStats s;
-  s.name = name;
-  s.tasks = static_cast<int>(recs.size());
-  std::vector<double> costs, forces, plan;
-  const double limits[4] = {0, 5, 25, 100};
-  for (const learn::Record& r : recs) {
-    const double k = iterations_to_converge(r, threshold);
-    s.iters_to_converge.push_back(k);
-    for (int i = 0; i < 4; ++i) s.within[i] += k <= limits[i] ? 1.0 : 0.0;
-    if (converged(r)) {
-      costs.push_back(r.cost);
-      if (r.cost > threshold) s.outlier += 1;
-    } else {
-      s.failed += 1;
-    }
-    forces.push_back(r.max_force_n);
-    plan.push_back(r.init_ms + r.solve_ms);
-  }
-  const double n = std::max(1, s.tasks);
-  for (double& w : s.within) w /= n;
-  s.outlier /= n;
-  s.failed /= n;
-  s.median_iters = quantile(s.iters_to_converge, 0.5);
-  s.p90_iters = quantile(s.iters_to_converge, 0.9);
-  const double qs[5] = {0.1, 0.25, 0.5, 0.75, 0.9};
-  for (int i = 0; i < 5; ++i) s.cost_q[i] = quantile(costs, qs[i]);
-  s.max_force = forces.empty() ? 0 : *std::max_element(forces.begin(), forces.end());
-  s.max_force_median = quantile(forces, 0.5);
-  s.plan_ms_median = quantile(plan, 0.5);
-  s.plan_ms_p90 = quantile(plan, 0.9);
-  return s;
-}
-
-bool write_eval_plots(const std::string& dir, const std::vector<InitStats>& stats,
+bool write_eval_plots(const std::string& dir, const std::vector<learn::InitializerStats>& stats,
                       const std::vector<std::vector<learn::Record>>& recs, double threshold) {
   // One data file per initializer: iterations to converge (inf -> 101), final cost, max force.
   for (size_t i = 0; i < stats.size(); ++i) {
@@ -816,9 +825,9 @@ bool write_eval_plots(const std::string& dir, const std::vector<InitStats>& stat
     if (!f) return false;
     std::fprintf(f, "# iterations_to_converge cost max_force_n converged\n");
     for (size_t k = 0; k < recs[i].size(); ++k) {
-      const double it = stats[i].iters_to_converge[k];
+      const double it = stats[i].iterations[k];
       std::fprintf(f, "%g %.9g %.6g %d\n", std::isfinite(it) ? it : 101.0, recs[i][k].cost,
-                   recs[i][k].max_force_n, converged(recs[i][k]) ? 1 : 0);
+                   recs[i][k].max_force_n, learn::converged(recs[i][k]) ? 1 : 0);
     }
     std::fclose(f);
   }
@@ -869,7 +878,9 @@ int train_eval(int argc, char** argv) {
       .option("proximity", "W", "learned, project: weight of the distance to the guess", "10")
       .option("projection-cost", "W", "learned, project: weight of the costs beside the distance", "0.3")
       .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
+      .option("pallet", "X,Y,YAW", "pallet pose (the learned guesses are moved to it)", "0,0,0")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
+      .flag("no-heuristic-project", "leave out the heuristic guess under the projection's stop rule")
       .flag("json", "print the comparison as JSON");
   int code = 0;
   if (!args.parse(argc, argv, 3, code)) return code;
@@ -879,12 +890,16 @@ int train_eval(int argc, char** argv) {
   const std::string out = args.get("out");
   make_dirs(out);
   const std::string lmode = args.get("learned-mode");
+  const terrain::PalletPose pallet = parse_pallet(args);
   if (lmode != "project" && lmode != "full") throw UsageError("--learned-mode '" + lmode + "': expected project or full");
 
   struct Entry {
     std::string name, weights;
   };
   std::vector<Entry> entries = {{"heuristic", ""}};
+  // The heuristic guess under the learned guesses' stop rule (projection, first feasible iterate):
+  // the same rule for both, so iteration counts compare like with like.
+  if (!args.flag_set("no-heuristic-project")) entries.push_back({"heuristic_project", ""});
   if (args.has("weights")) {
     std::stringstream ss(args.get("weights"));
     std::string item;
@@ -897,17 +912,28 @@ int train_eval(int argc, char** argv) {
   const std::string shipped = resolve_data_path("weights/" + learn::weights_name(p.spec) + ".bin");
   if (!args.flag_set("no-shipped")) entries.push_back({"learned", "embedded"});
 
+  // Held out means solved by no training: refuse the seed any given weights were trained on.
+  const long seed = args.get_int("seed", 0, 1L << 40);
+  for (const Entry& e : entries) {
+    const std::string path = e.weights == "embedded" ? shipped : e.weights;
+    if (path.empty()) continue;
+    const std::optional<double> data_seed = read_report(path, "data_seed");
+    if (data_seed && static_cast<long>(*data_seed) == seed) {
+      throw UsageError("--seed " + std::to_string(seed) + " is the seed " + path +
+                       " was trained on: held-out tasks need another seed");
+    }
+  }
   double threshold = 0;
   if (args.has("threshold")) {
     threshold = args.get_double("threshold", 1e-12, 1e30);
   } else {
-    std::optional<double> t = read_threshold(shipped);
-    for (size_t i = entries.size(); !t && i-- > 1;) t = read_threshold(entries[i].weights);
+    std::optional<double> t = read_report(shipped, "cost_threshold");
+    for (size_t i = entries.size(); !t && i-- > 1;) t = read_report(entries[i].weights, "cost_threshold");
     if (!t) throw UsageError("no cost threshold: give --threshold (no " + shipped + ".txt)");
     threshold = *t;
   }
 
-  std::vector<InitStats> stats;
+  std::vector<learn::InitializerStats> stats;
   std::vector<std::vector<learn::Record>> all;
   for (const Entry& e : entries) {
     GenConfig g;
@@ -918,7 +944,8 @@ int train_eval(int argc, char** argv) {
     g.jobs = static_cast<int>(args.get_int("jobs", 1, 64));
     g.iters = static_cast<int>(args.get_int("iters", 1, 10000));
     g.weights = e.weights;
-    g.project = !e.weights.empty() && lmode == "project";
+    g.project = e.name == "heuristic_project" || (!e.weights.empty() && lmode == "project");
+    g.pallet = pallet;
     g.proximity = args.get_double("proximity", 0.0, 1e6);
     g.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
     g.out = out + "/" + e.name;
@@ -929,7 +956,7 @@ int train_eval(int argc, char** argv) {
     std::sort(recs.begin(), recs.end(), [](const learn::Record& a, const learn::Record& b) { return a.index < b.index; });
     recs.erase(std::remove_if(recs.begin(), recs.end(), [&](const learn::Record& r) { return r.index >= g.tasks; }),
                recs.end());
-    stats.push_back(stats_for(e.name, recs, threshold));
+    stats.push_back(learn::initializer_stats(e.name, recs, threshold));
     all.push_back(std::move(recs));
   }
   const bool plotted = write_eval_plots(out, stats, all, threshold);
@@ -944,21 +971,21 @@ int train_eval(int argc, char** argv) {
         .field("iterations_limit", static_cast<long>(args.get_int("iters", 1, 10000)))
         .field("learned_mode", lmode);
     w.key("initializers").begin_array();
-    for (const InitStats& s : stats) {
+    for (const learn::InitializerStats& s : stats) {
       w.begin_object().field("name", s.name).field("tasks", s.tasks);
       w.key("converged_within").begin_object();
       const char* keys[4] = {"0", "5", "25", "100"};
-      for (int i = 0; i < 4; ++i) w.field(keys[i], s.within[i]);
+      for (int i = 0; i < 4; ++i) w.field(keys[i], s.converged_within[i]);
       w.end_object();
       w.field("median_iters", s.median_iters).field("p90_iters", s.p90_iters);
       w.key("cost_quantiles").begin_object();
       const char* qk[5] = {"p10", "p25", "p50", "p75", "p90"};
-      for (int i = 0; i < 5; ++i) w.field(qk[i], s.cost_q[i]);
+      for (int i = 0; i < 5; ++i) w.field(qk[i], s.cost_quantiles[i]);
       w.end_object();
-      w.field("max_force_n", s.max_force)
-          .field("max_force_median_n", s.max_force_median)
-          .field("outlier_fraction", s.outlier)
-          .field("failed_fraction", s.failed)
+      w.field("max_force_n", s.max_force_n)
+          .field("max_force_median_n", s.max_force_median_n)
+          .field("outlier_fraction", s.outlier_fraction)
+          .field("failed_fraction", s.failed_fraction)
           .field("plan_ms_median", s.plan_ms_median)
           .field("plan_ms_p90", s.plan_ms_p90)
           .end_object();
@@ -971,10 +998,11 @@ int train_eval(int argc, char** argv) {
                 stats.empty() ? 0 : stats[0].tasks, threshold);
     std::printf("%-10s %6s %6s %6s %6s %7s %7s %9s %9s %8s %8s %9s %9s\n", "init", "<=0", "<=5", "<=25", "<=100",
                 "med_it", "p90_it", "cost_p50", "cost_p90", "fmax_N", "outlier", "plan_p50", "plan_p90");
-    for (const InitStats& s : stats) {
+    for (const learn::InitializerStats& s : stats) {
       std::printf("%-10s %6.3f %6.3f %6.3f %6.3f %7.1f %7.1f %9.4g %9.4g %8.0f %8.3f %8.0fms %8.0fms\n", s.name.c_str(),
-                  s.within[0], s.within[1], s.within[2], s.within[3], s.median_iters, s.p90_iters, s.cost_q[2],
-                  s.cost_q[4], s.max_force, s.outlier, s.plan_ms_median, s.plan_ms_p90);
+                  s.converged_within[0], s.converged_within[1], s.converged_within[2], s.converged_within[3],
+                  s.median_iters, s.p90_iters, s.cost_quantiles[2], s.cost_quantiles[4], s.max_force_n,
+                  s.outlier_fraction, s.plan_ms_median, s.plan_ms_p90);
     }
     std::printf("%s\n", plotted ? ("plot: " + out + "/eval.png").c_str() : "plot: gnuplot failed");
   }

@@ -2,6 +2,7 @@
 #include "stride/learn/dataset.hpp"
 
 #include <dirent.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -50,6 +51,8 @@ std::vector<char> encode_header(const DatasetHeader& h) {
   std::strncpy(b.data() + at, h.env.c_str(), 31);
   at += 32;
   std::strncpy(b.data() + at, h.init.c_str(), 63);
+  at += 64;
+  put<std::uint64_t>(b, at, h.config_hash);
   return b;
 }
 
@@ -72,6 +75,8 @@ DatasetHeader decode_header(const std::vector<char>& b, const std::string& path)
   h.env.assign(b.data() + at, strnlen(b.data() + at, 32));
   at += 32;
   h.init.assign(b.data() + at, strnlen(b.data() + at, 64));
+  at += 64;
+  h.config_hash = get<std::uint64_t>(b, at);
   if (h.variables <= 0 || h.variables > 100000 || h.trace_length <= 0 || h.trace_length > 100001) {
     throw std::runtime_error(path + ": dataset header has " + std::to_string(h.variables) +
                              " variables and trace length " + std::to_string(h.trace_length) +
@@ -90,7 +95,8 @@ std::string describe_difference(const DatasetHeader& a, const DatasetHeader& b) 
   if (a.trace_length != b.trace_length) {
     return "iterations " + std::to_string(a.trace_length - 1) + " vs " + std::to_string(b.trace_length - 1);
   }
-  return "layout hash (another NLP layout)";
+  if (a.layout_hash != b.layout_hash) return "layout hash (another NLP layout)";
+  return "configuration (costs, solver settings or pallet pose)";
 }
 
 std::uint64_t splitmix(std::uint64_t& s) {
@@ -108,30 +114,50 @@ double uniform(std::uint64_t& s, double lo, double hi) {
 
 DatasetWriter::DatasetWriter(const std::string& path, const DatasetHeader& header)
     : path_(path), header_(header), buffer_(record_size(header)) {
+  if (header.init.size() > 63) {
+    throw std::invalid_argument(path + ": init tag '" + header.init + "' longer than 63 characters");
+  }
+  // Lock first, then look: a second writer cannot cut or extend the file under the first.
+  file_ = std::fopen(path.c_str(), "ab");
+  if (!file_) throw std::runtime_error(path + ": cannot open for writing: " + std::strerror(errno));
+  if (::flock(::fileno(file_), LOCK_EX | LOCK_NB) != 0) {
+    std::fclose(file_);
+    file_ = nullptr;
+    throw std::runtime_error(path + ": another process is writing it (two gens on one directory and shard?)");
+  }
   struct stat st {};
-  if (::stat(path.c_str(), &st) == 0 && st.st_size > 0) {
+  ::fstat(::fileno(file_), &st);
+  if (st.st_size > 0) {
     DatasetHeader old;
-    read_dataset(path, &old);
+    try {
+      read_dataset(path, &old);
+    } catch (...) {
+      std::fclose(file_);
+      file_ = nullptr;
+      throw;
+    }
     if (!old.same_run(header)) {
+      std::fclose(file_);
+      file_ = nullptr;
       throw std::runtime_error(path + ": holds another run (" + describe_difference(old, header) +
                                "); use another --out directory");
     }
     // Cut a torn last record (an interrupted write) before appending.
-    const std::size_t whole = kHeaderSize + (static_cast<std::size_t>(st.st_size) - kHeaderSize) /
-                                                 buffer_.size() * buffer_.size();
-    if (static_cast<std::size_t>(st.st_size) != whole && ::truncate(path.c_str(), static_cast<off_t>(whole)) != 0) {
+    const std::size_t size = static_cast<std::size_t>(st.st_size);
+    const std::size_t whole = kHeaderSize + (size - kHeaderSize) / buffer_.size() * buffer_.size();
+    if (size != whole && ::ftruncate(::fileno(file_), static_cast<off_t>(whole)) != 0) {
+      std::fclose(file_);
+      file_ = nullptr;
       throw std::runtime_error(path + ": cannot cut the torn last record: " + std::strerror(errno));
     }
-    file_ = std::fopen(path.c_str(), "ab");
   } else {
-    file_ = std::fopen(path.c_str(), "wb");
-    if (file_) {
-      const std::vector<char> h = encode_header(header);
-      std::fwrite(h.data(), 1, h.size(), file_);
-      std::fflush(file_);
+    const std::vector<char> h = encode_header(header);
+    if (std::fwrite(h.data(), 1, h.size(), file_) != h.size() || std::fflush(file_) != 0) {
+      std::fclose(file_);
+      file_ = nullptr;
+      throw std::runtime_error(path + ": cannot write the header: " + std::strerror(errno));
     }
   }
-  if (!file_) throw std::runtime_error(path + ": cannot open for writing: " + std::strerror(errno));
 }
 
 DatasetWriter::~DatasetWriter() {
@@ -215,6 +241,15 @@ std::vector<std::string> dataset_files(const std::string& path) {
   }
   std::sort(files.begin(), files.end());
   return files;
+}
+
+std::uint64_t fnv1a(const void* data, std::size_t size, std::uint64_t h) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < size; ++i) {
+    h ^= p[i];
+    h *= 1099511628211ull;
+  }
+  return h;
 }
 
 Eigen::Vector3d sample_task(terrain::TerrainKind env, std::uint64_t seed, std::int64_t index) {

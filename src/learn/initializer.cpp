@@ -59,6 +59,10 @@ LearnedInitializer LearnedInitializer::from_file(const std::string& path, const 
 
 void LearnedInitializer::guess(const Eigen::Vector3d& task, const terrain::PalletPose& pallet,
                                Eigen::Ref<Eigen::VectorXd> x) const {
+  if (x.size() != mlp_.outputs()) {
+    throw std::invalid_argument(origin_ + ": guess into " + std::to_string(x.size()) + " variables, the network has " +
+                                std::to_string(mlp_.outputs()));
+  }
   mlp_.infer(task.data(), x.data());
   // Trained with the pallet at the origin of the world, heading 0 (kCanonicalPallet).
   if (nlp_->spec().env != terrain::TerrainKind::kFlat) {

@@ -96,6 +96,16 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
   EXPECT_EQ(json_value(plan.out, "init"), "learned") << plan.out;
   EXPECT_EQ(json_value(plan.out, "status"), "converged") << plan.out;
   EXPECT_EQ(plan.exit_code, 0);
+  // The flat net for the pallet problem (another layout): refused, naming the file.
+  const Output wrong = run_stride("plan --env single_pallet --task -1,0,0 --init learned --weights " + dir + "/net.bin");
+  EXPECT_EQ(wrong.exit_code, 1);
+  EXPECT_NE(wrong.out.find(dir + "/net.bin"), std::string::npos) << wrong.out;
+  EXPECT_NE(wrong.out.find("outputs"), std::string::npos) << wrong.out;
+  // An eval on the training seed is refused (not held out).
+  const Output same_seed = run_stride("train eval --env flat --tasks 2 --seed 5 --weights " + dir +
+                                      "/net.bin --no-shipped --out " + dir + "/eval");
+  EXPECT_EQ(same_seed.exit_code, 2);
+  EXPECT_NE(same_seed.out.find("trained on"), std::string::npos) << same_seed.out;
   fs::remove_all(dir);
 }
 
@@ -114,7 +124,7 @@ TEST(TrainTest, BadInputGivesClearErrors) {
   o = run_stride("train gen --env flat --mode project --iters 60 --seed 6 --tasks 1 --jobs 1 --out " + dir);
   EXPECT_EQ(o.exit_code, 1);
   EXPECT_NE(o.out.find("another run"), std::string::npos) << o.out;
-  // Weights for another layout: stride plan names the file.
+  // Not a weights file: stride plan names it.
   const Output net = run_stride("train fit --env flat --data " + dir + " --out " + dir + "/x.bin");
   EXPECT_NE(net.exit_code, 0);  // one task is not enough to fit
   EXPECT_NE(net.out.find("fewer than 8"), std::string::npos) << net.out;

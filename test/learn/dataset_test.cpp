@@ -122,6 +122,34 @@ TEST(DatasetTest, AnotherRunInTheSameFileIsRefusedByName) {
   std::remove(path.c_str());
 }
 
+TEST(DatasetTest, ASecondWriterIsRefusedWhileTheFirstHoldsTheFile) {
+  const std::string path = temp_path("locked");
+  std::remove(path.c_str());
+  {
+    DatasetWriter first(path, header());
+    first.append(record(0));
+    EXPECT_THROW(DatasetWriter second(path, header()), std::runtime_error);
+    first.append(record(1));
+  }
+  DatasetWriter again(path, header());  // released with the first
+  EXPECT_EQ(read_dataset(path).size(), 2u);
+  std::remove(path.c_str());
+}
+
+TEST(DatasetTest, AnotherConfigurationIsAnotherRun) {
+  const std::string path = temp_path("config");
+  std::remove(path.c_str());
+  DatasetHeader a = header();
+  a.config_hash = 11;
+  { DatasetWriter w(path, a); }
+  DatasetHeader b = a;
+  b.config_hash = 12;
+  EXPECT_THROW(DatasetWriter w(path, b), std::runtime_error);
+  b.config_hash = 11;
+  EXPECT_NO_THROW(DatasetWriter w(path, b));
+  std::remove(path.c_str());
+}
+
 TEST(DatasetTest, TasksArePureFunctionsOfSeedAndIndexInsideTheTaskSpace) {
   for (auto env : {terrain::TerrainKind::kFlat, terrain::TerrainKind::kSinglePallet}) {
     for (int i = 0; i < 2000; ++i) {
