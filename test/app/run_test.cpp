@@ -178,6 +178,19 @@ TEST(WbcScenarioTest, TracksAnOptimizedFlatGroundTrotToTheGoal) {
   expect_clean_loop(o);
 }
 
+// The same walk planned from the shipped learned initializer (weights/trot_flat.bin): the
+// projection of its guess is the plan, in far fewer iterations than the heuristic's solve.
+TEST(WbcScenarioTest, TracksAPlanFromTheLearnedInitializer) {
+  const Output o = run_json("--scenario flat --task -1.0,0,0.2 --duration 9 --init learned");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "init"), "learned") << o.out;
+  EXPECT_NE(o.out.find("\"status\": \"converged\""), std::string::npos) << o.out;
+  EXPECT_LE(json_number(o.out, "iterations"), 40) << o.out;  // the heuristic's solve takes ~90
+  EXPECT_LE(json_number(o.out, "goal_error_m"), 0.10) << o.out;
+  EXPECT_EQ(json_value(o.out, "wbc_qp_failures"), "0");
+  expect_clean_loop(o);
+}
+
 TEST(WbcScenarioTest, RobotTargetRefusesTheWbcWithoutAnEstimator) {
   const Output o = run_stride("run --target robot --scenario sway");
   EXPECT_EQ(o.exit_code, 2);

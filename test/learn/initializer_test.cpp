@@ -5,6 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
 #include "stride/config/board.hpp"
 #include "stride/core/alloc_counter.hpp"
 #include "stride/learn/dataset.hpp"
@@ -76,6 +80,41 @@ TEST(InitializerTest, GuessMovesWithThePalletAndAllocatesNothing) {
   EXPECT_GT(f1.snap_footholds(h1, kEdgeMargin), 0);  // evenly spaced footholds meet the edges
   h1 = h1.cwiseMax(f1.x_lower()).cwiseMin(f1.x_upper());
   EXPECT_LT((g - h1).cwiseAbs().maxCoeff(), 1e-4);
+}
+
+// The shipped weights: one per scenario, built into the binary, matching today's NLP, and on
+// held-out tasks (a seed no training used) starting with a lower largest violation than the
+// heuristic on most of them and in the median. Not on every task: the heuristic's constant-velocity
+// base carrying the weight in equal shares nearly balances the forces, while a regression's small
+// errors in the base spline's nodes become acceleration errors (1 mm over 0.1 s is 0.1 m/s^2), so a
+// learned guess can miss a single dynamics row by more while being far closer everywhere else.
+TEST(ShippedWeightsTest, MatchTheNlpAndStartCloserToFeasibilityThanTheHeuristic) {
+  for (auto env : {terrain::TerrainKind::kFlat, terrain::TerrainKind::kSinglePallet, terrain::TerrainKind::kDoublePallet}) {
+    // The pallet where stride plan puts it by default, turned a little: guesses move with it.
+    const terrain::PalletPose pallet{1.2, 0.3, 0.2};
+    const terrain::HeightMap map(env, pallet);
+    nlp::Formulation f(nlp::scenario_spec(env, true), robot(), map);
+    const LearnedInitializer init = LearnedInitializer::embedded(f);  // throws if missing or stale
+    Eigen::VectorXd xh(f.num_variables()), xl(f.num_variables());
+    std::vector<double> heuristic, learned;
+    int lower = 0;
+    constexpr int kTasks = 9;
+    for (int i = 0; i < kTasks; ++i) {
+      const Eigen::Vector3d task = sample_task(env, 424242, i);
+      f.set_task(nlp::scenario_task(env, task, pallet));
+      f.heuristic(xh);
+      init.guess(task, pallet, xl);
+      heuristic.push_back(f.max_violation(xh.data()));
+      learned.push_back(f.max_violation(xl.data()));
+      lower += learned.back() < heuristic.back();
+      std::printf("%s task %d: largest violation heuristic %.3g, learned %.3g\n",
+                  std::string(terrain::terrain_name(env)).c_str(), i, heuristic.back(), learned.back());
+    }
+    std::sort(heuristic.begin(), heuristic.end());
+    std::sort(learned.begin(), learned.end());
+    EXPECT_LT(learned[kTasks / 2], heuristic[kTasks / 2]) << terrain::terrain_name(env);
+    EXPECT_GE(lower, 2 * kTasks / 3) << terrain::terrain_name(env);
+  }
 }
 
 }  // namespace
