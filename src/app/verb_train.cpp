@@ -640,7 +640,8 @@ int train_merge(int argc, char** argv) {
   return 0;
 }
 
-void fit_options(const Args& args, FitConfig& c) {
+// The fit options of fit and cycle (which names its seed --fit-seed: --seed is the tasks').
+void fit_options(const Args& args, FitConfig& c, const std::string& seed_option) {
   c.env = parse_env(args);
   c.board = args.get("board");
   const std::string th = args.get("threshold");
@@ -651,7 +652,7 @@ void fit_options(const Args& args, FitConfig& c) {
       throw UsageError("--threshold '" + th + "': expected auto or a positive cost");
     }
   }
-  c.options.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
+  c.options.seed = static_cast<std::uint64_t>(args.get_int(seed_option, 0, 1L << 40));
   c.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
   c.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
   c.options.weight_decay = args.get_double("weight-decay", 0.0, 1.0);
@@ -681,7 +682,7 @@ int train_fit(int argc, char** argv) {
   int code = 0;
   if (!args.parse(argc, argv, 3, code)) return code;
   FitConfig c;
-  fit_options(args, c);
+  fit_options(args, c, "seed");
   c.data = args.get_all("data");
   if (c.data.empty()) throw UsageError("--data PATH is required");
   if (!args.has("out")) throw UsageError("--out FILE is required");
@@ -715,6 +716,8 @@ int train_cycle(int argc, char** argv) {
       .option("threshold", "COST", "auto or a cost", "auto")
       .option("epochs", "N", "epoch limit per fit", "3000")
       .option("learning-rate", "LR", "Adam step size", "0.001")
+      .option("weight-decay", "L2", "L2 penalty on the weights", "0")
+      .option("activation", "ACT", "tanh or relu", "tanh")
       .option("category-weights", "W", "loss weights: base linear, base angular, feet, forces, timing", "4,1,1,2,4")
       .option("fit-seed", "S", "fit seed", "1");
   int code = 0;
@@ -734,21 +737,7 @@ int train_cycle(int argc, char** argv) {
   const double cycle_projection_cost = args.get_double("cycle-projection-cost", 0.0, 1e6);
   const double cycle_proximity = args.get_double("cycle-proximity", 0.0, 1e6);
   FitConfig f;
-  {
-    // fit_options reads --seed; cycle's fit seed is --fit-seed.
-    f.env = g.env;
-    f.board = g.board;
-    const std::string th = args.get("threshold");
-    if (th != "auto") {
-      char* end = nullptr;
-      f.threshold = std::strtod(th.c_str(), &end);
-      if (*end != 0 || !(f.threshold > 0)) throw UsageError("--threshold '" + th + "': expected auto or a positive cost");
-    }
-    f.options.seed = static_cast<std::uint64_t>(args.get_int("fit-seed", 0, 1L << 40));
-    f.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
-    f.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
-    f.category_weights = parse_reals(args.get("category-weights"), "category-weights", nlp::kNumCategories);
-  }
+  fit_options(args, f, "fit-seed");
   const std::vector<int> h2 = parse_ints(args.get("hidden2"), "hidden2");
   const std::vector<int> h3 = parse_ints(args.get("hidden3"), "hidden3");
   for (int l = 0; l <= loops; ++l) {

@@ -109,6 +109,35 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
   fs::remove_all(dir);
 }
 
+// Algorithm 1 on a tiny flat run: heuristic data, fit, re-optimization from the net, refit with
+// cycle 0's threshold; rerunning resumes (everything is there: nothing is solved or fitted again).
+TEST(TrainTest, CycleRunsAlgorithmOneAndResumes) {
+  const std::string dir = temp_dir("cycle");
+  const std::string cmd = "train cycle --env flat --dir " + dir +
+                          " --tasks 10 --seed 7 --loops 1 --nh 40 --ntheta 100 --hidden2 32,32 --hidden3 32,32,32 "
+                          "--epochs 300 --jobs 2";
+  const Output first = run_stride(cmd);
+  ASSERT_EQ(first.exit_code, 0) << first.out;
+  EXPECT_TRUE(fs::exists(dir + "/cycle1.bin"));
+  ASSERT_TRUE(fs::exists(dir + "/cycle2.bin"));
+  EXPECT_EQ(records(dir + "/cycle1").size(), 10u);  // the same tasks, from the first net's guesses
+  auto line = [](const std::string& text, const std::string& key) {
+    const size_t at = text.find("\n" + key + " ");
+    return at == std::string::npos ? std::string() : text.substr(at + 1, text.find('\n', at + 1) - at - 1);
+  };
+  const std::string r1 = read_file(dir + "/cycle1.bin.txt"), r2 = read_file(dir + "/cycle2.bin.txt");
+  EXPECT_FALSE(line(r1, "cost_threshold").empty());
+  EXPECT_EQ(line(r1, "cost_threshold"), line(r2, "cost_threshold"));  // one filter for all cycles
+  EXPECT_NE(line(r2, "hidden"), line(r1, "hidden"));                   // 3 hidden layers later
+  const auto stamp = fs::last_write_time(dir + "/cycle2.bin");
+  const Output again = run_stride(cmd);
+  ASSERT_EQ(again.exit_code, 0) << again.out;
+  EXPECT_NE(again.out.find("already solved"), std::string::npos) << again.out;
+  EXPECT_NE(again.out.find("fit skipped"), std::string::npos) << again.out;
+  EXPECT_EQ(fs::last_write_time(dir + "/cycle2.bin"), stamp);
+  fs::remove_all(dir);
+}
+
 TEST(TrainTest, BadInputGivesClearErrors) {
   const std::string dir = temp_dir("errors");
   Output o = run_stride(kGen + "--tasks 2 --shard 3/2 --out " + dir);
