@@ -14,6 +14,7 @@
 
 #include "stride/app/cli.hpp"
 #include "stride/app/json.hpp"
+#include "stride/app/plot.hpp"
 #include "stride/config/board.hpp"
 #include "stride/core/clock.hpp"
 #include "stride/learn/initializer.hpp"
@@ -60,29 +61,29 @@ bool write_csv(const std::string& path, nlp::Formulation& nlp, const Eigen::Vect
 }
 
 bool write_plot(const std::string& dir) {
-  const std::string script = dir + "/plot.gp";
-  std::FILE* f = std::fopen(script.c_str(), "w");
-  if (!f) return false;
-  // Columns: 1 t, 11..13 angular velocity, 26..37 forces (LF, RF, LH, RH; x, y, z each).
-  std::fprintf(f,
-               "set terminal pngcairo size 1200,1200 font ',10' noenhanced\n"
-               "set output '%s/plot.png'\n"
-               "set datafile separator ','\n"
-               "set multiplot layout 4,1 title 'stride plan: contact forces and base angular velocity'\n"
-               "set grid\nset key outside right\nset xlabel 't [s]'\n"
-               "set ylabel 'f_x [N]'\n"
-               "plot for [l=0:3] '%s/plan.csv' using 1:(column(26+3*l)) with lines title columnhead(26+3*l)\n"
-               "set ylabel 'f_y [N]'\n"
-               "plot for [l=0:3] '%s/plan.csv' using 1:(column(27+3*l)) with lines title columnhead(27+3*l)\n"
-               "set ylabel 'f_z [N]'\n"
-               "plot for [l=0:3] '%s/plan.csv' using 1:(column(28+3*l)) with lines title columnhead(28+3*l)\n"
-               "set ylabel 'angular velocity [rad/s]'\n"
-               "plot for [c=11:13] '%s/plan.csv' using 1:(column(c)) with lines lw 2 title columnhead(c)\n"
-               "unset multiplot\n",
-               dir.c_str(), dir.c_str(), dir.c_str(), dir.c_str(), dir.c_str());
-  std::fclose(f);
-  const std::string cmd = "gnuplot '" + script + "' 2>'" + dir + "/plot.err'";
-  return std::system(cmd.c_str()) == 0;
+  return run_gnuplot(dir, [&](std::FILE* f) {
+    // Columns: 1 t, 11..13 angular velocity, 26..37 forces (LF, RF, LH, RH; x, y, z each).
+    std::fprintf(
+        f,
+        "set terminal pngcairo size 1200,1200 font ',10' noenhanced\n"
+        "set output '%s/plot.png'\n"
+        "set datafile separator ','\n"
+        "set multiplot layout 4,1 title 'stride plan: contact forces and base angular velocity'\n"
+        "set grid\nset key outside right\nset xlabel 't [s]'\n"
+        "set ylabel 'f_x [N]'\n"
+        "plot for [l=0:3] '%s/plan.csv' using 1:(column(26+3*l)) with lines title "
+        "columnhead(26+3*l)\n"
+        "set ylabel 'f_y [N]'\n"
+        "plot for [l=0:3] '%s/plan.csv' using 1:(column(27+3*l)) with lines title "
+        "columnhead(27+3*l)\n"
+        "set ylabel 'f_z [N]'\n"
+        "plot for [l=0:3] '%s/plan.csv' using 1:(column(28+3*l)) with lines title "
+        "columnhead(28+3*l)\n"
+        "set ylabel 'angular velocity [rad/s]'\n"
+        "plot for [c=11:13] '%s/plan.csv' using 1:(column(c)) with lines lw 2 title columnhead(c)\n"
+        "unset multiplot\n",
+        dir.c_str(), dir.c_str(), dir.c_str(), dir.c_str(), dir.c_str());
+  });
 }
 
 }  // namespace

@@ -21,6 +21,7 @@
 
 #include "stride/app/cli.hpp"
 #include "stride/app/json.hpp"
+#include "stride/app/plot.hpp"
 #include "stride/app/joint_io.hpp"
 #include "stride/app/robot_hardware.hpp"
 #include "stride/app/stand_controller.hpp"
@@ -140,24 +141,20 @@ void write_latency(JsonWriter& w, const Stage& s) {
 }
 
 bool write_plot(const std::string& dir) {
-  const std::string script = dir + "/plot.gp";
-  std::FILE* f = std::fopen(script.c_str(), "w");
-  if (!f) return false;
-  std::fprintf(f,
-               "set terminal pngcairo size 1200,900 font ',10' noenhanced\n"
-               "set output '%s/plot.png'\n"
-               "set datafile separator ','\n"
-               "set multiplot layout 2,1 title 'stride run: base height and joint torques'\n"
-               "set xlabel 't [s]'\nset ylabel 'base height [m]'\nset grid\n"
-               "plot '%s/run.csv' using 1:4 with lines lw 2 title 'base z (sim truth)'\n"
-               "set ylabel 'torque [N m]'\nset key outside right\n"
-               "plot for [j=0:11] '%s/run.csv' using 1:(column(33+j)) with lines "
-               "title columnhead(33+j)\n"
-               "unset multiplot\n",
-               dir.c_str(), dir.c_str(), dir.c_str());
-  std::fclose(f);
-  const std::string cmd = "gnuplot '" + script + "' 2>'" + dir + "/plot.err'";
-  return std::system(cmd.c_str()) == 0;
+  return run_gnuplot(dir, [&](std::FILE* f) {
+    std::fprintf(f,
+                 "set terminal pngcairo size 1200,900 font ',10' noenhanced\n"
+                 "set output '%s/plot.png'\n"
+                 "set datafile separator ','\n"
+                 "set multiplot layout 2,1 title 'stride run: base height and joint torques'\n"
+                 "set xlabel 't [s]'\nset ylabel 'base height [m]'\nset grid\n"
+                 "plot '%s/run.csv' using 1:4 with lines lw 2 title 'base z (sim truth)'\n"
+                 "set ylabel 'torque [N m]'\nset key outside right\n"
+                 "plot for [j=0:11] '%s/run.csv' using 1:(column(33+j)) with lines "
+                 "title columnhead(33+j)\n"
+                 "unset multiplot\n",
+                 dir.c_str(), dir.c_str(), dir.c_str());
+  });
 }
 
 // Per-stance-count latency rows: the WBC alone and the whole control tick.

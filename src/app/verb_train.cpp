@@ -31,6 +31,7 @@
 
 #include "stride/app/cli.hpp"
 #include "stride/app/json.hpp"
+#include "stride/app/plot.hpp"
 #include "stride/app/verbs.hpp"
 #include "stride/config/board.hpp"
 #include "stride/core/clock.hpp"
@@ -820,33 +821,32 @@ bool write_eval_plots(const std::string& dir, const std::vector<learn::Initializ
     }
     std::fclose(f);
   }
-  const std::string script = dir + "/plot.gp";
-  std::FILE* f = std::fopen(script.c_str(), "w");
-  if (!f) return false;
-  std::fprintf(f,
-               "set terminal pngcairo size 1500,500 font ',10' noenhanced\n"
-               "set output '%s/eval.png'\n"
-               "set multiplot layout 1,3 title 'stride train eval: %zu initializers, %d tasks each (cost threshold %.4g)'\n"
-               "set grid\nset key bottom right\n",
-               dir.c_str(), stats.size(), stats.empty() ? 0 : stats[0].tasks, threshold);
-  auto plot = [&](const char* xlabel, int column, bool logx) {
-    std::fprintf(f, "set xlabel '%s'\nset ylabel 'fraction of tasks'\nset yrange [0:1.02]\n%s\n%s\nplot ", xlabel,
-                 logx ? "set logscale x" : "unset logscale x",
-                 column == 1 ? "set xrange [0:102]" : "set autoscale x");
-    for (size_t i = 0; i < stats.size(); ++i) {
-      std::fprintf(f, "%s'%s/%s.dat' using %d:(1.0/%d) smooth cumulative with steps lw 2 title '%s'",
-                   i ? ", " : "", dir.c_str(), stats[i].name.c_str(), column, std::max(1, stats[i].tasks),
-                   stats[i].name.c_str());
-    }
-    std::fprintf(f, "\n");
-  };
-  plot("iterations to a feasible, non-outlier plan (101: never)", 1, false);
-  plot("final cost", 2, true);
-  plot("max contact force [N]", 3, false);
-  std::fprintf(f, "unset multiplot\n");
-  std::fclose(f);
-  const std::string cmd = "gnuplot '" + script + "' 2>'" + dir + "/plot.err'";
-  return std::system(cmd.c_str()) == 0;
+  return run_gnuplot(dir, [&](std::FILE* f) {
+    std::fprintf(f,
+                 "set terminal pngcairo size 1500,500 font ',10' noenhanced\n"
+                 "set output '%s/eval.png'\n"
+                 "set multiplot layout 1,3 title 'stride train eval: %zu initializers, %d tasks "
+                 "each (cost threshold %.4g)'\n"
+                 "set grid\nset key bottom right\n",
+                 dir.c_str(), stats.size(), stats.empty() ? 0 : stats[0].tasks, threshold);
+    auto plot = [&](const char* xlabel, int column, bool logx) {
+      std::fprintf(
+          f, "set xlabel '%s'\nset ylabel 'fraction of tasks'\nset yrange [0:1.02]\n%s\n%s\nplot ",
+          xlabel, logx ? "set logscale x" : "unset logscale x",
+          column == 1 ? "set xrange [0:102]" : "set autoscale x");
+      for (size_t i = 0; i < stats.size(); ++i) {
+        std::fprintf(f,
+                     "%s'%s/%s.dat' using %d:(1.0/%d) smooth cumulative with steps lw 2 title '%s'",
+                     i ? ", " : "", dir.c_str(), stats[i].name.c_str(), column,
+                     std::max(1, stats[i].tasks), stats[i].name.c_str());
+      }
+      std::fprintf(f, "\n");
+    };
+    plot("iterations to a feasible, non-outlier plan (101: never)", 1, false);
+    plot("final cost", 2, true);
+    plot("max contact force [N]", 3, false);
+    std::fprintf(f, "unset multiplot\n");
+  });
 }
 
 int train_eval(int argc, char** argv) {
