@@ -43,6 +43,11 @@ int bench_nlp(const Args& args) {
   const nlp::RobotParams robot = nlp::robot_params_from_board(board);
   const int tasks = args.has("tasks") ? static_cast<int>(args.get_int("tasks", 0, 10000)) : 50;
   const bool json = args.flag_set("json");
+  const std::string low_rank = args.get("low-rank");
+  if (low_rank != "extended" && low_rank != "sherman-morrison") {
+    throw UsageError("--low-rank '" + low_rank + "': expected extended or sherman-morrison");
+  }
+  const bool extended = low_rank == "extended";
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   std::vector<Row> rows;
   for (nlp::Variant variant : {nlp::Variant::kFull, nlp::Variant::kFixPhases, nlp::Variant::kFixFeet}) {
@@ -66,6 +71,7 @@ int bench_nlp(const Args& args) {
         timed.constraint_tol = 1e-14;
         timed.max_iter = 100;
         timed.two_phase = false;  // one Ipopt run of 100 iterations, with the costs if any
+        timed.low_rank_extended = extended;
         nlp::Solver timer(problem, timed);
         const nlp::SolveResult& t = timer.solve(x0);
         Row row;
@@ -77,7 +83,9 @@ int bench_nlp(const Args& args) {
         row.first_iter_ms = t.first_iter_ms;
         // Mean over iterations 2..N, so the first (with Ipopt's set-up) is reported on its own.
         row.mean_iter_ms = t.iterations > 1 ? (t.solve_ms - t.first_iter_ms) / (t.iterations - 1) : t.solve_ms;
-        nlp::Solver solver(problem);
+        nlp::SolverOptions whole;
+        whole.low_rank_extended = extended;
+        nlp::Solver solver(problem, whole);
         const nlp::SolveResult& s = solver.solve(x0);
         row.iterations = s.iterations;
         row.solve_ms = s.solve_ms;
@@ -98,7 +106,9 @@ int bench_nlp(const Args& args) {
       spec.costs.edge = 0.0;
     }
     nlp::Formulation problem(spec, robot, flat);
-    nlp::Solver solver(problem);
+    nlp::SolverOptions whole;
+    whole.low_rank_extended = extended;
+    nlp::Solver solver(problem, whole);
     Eigen::VectorXd x0(problem.num_variables());
     std::mt19937 rng(2024);
     std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -119,7 +129,7 @@ int bench_nlp(const Args& args) {
 
   if (json) {
     JsonWriter w;
-    w.begin_object().field("bench", "nlp").field("hessian", "limited-memory");
+    w.begin_object().field("bench", "nlp").field("hessian", "limited-memory").field("low_rank", low_rank);
     w.key("rows").begin_array();
     for (const Row& r : rows) {
       w.begin_object()
@@ -149,7 +159,8 @@ int bench_nlp(const Args& args) {
     return 0;
   }
   std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS, limited-memory "
-              "Hessian); per-iteration ms over 100 iterations; solve from the heuristic\n");
+              "Hessian, %s KKT solve); per-iteration ms over 100 iterations; solve from the "
+              "heuristic\n", low_rank.c_str());
   std::printf("%-14s %-8s %-6s %5s | %9s %9s | %6s %9s %-10s | paper first/mean\n", "variant",
               "env", "costs", "vars", "first ms", "mean ms", "iters", "solve ms", "status");
   for (const Row& r : rows) {

@@ -106,6 +106,8 @@ int verb_plan(int argc, char** argv) {
       .option("proximity", "W", "learned: weight of the distance to the guess in the projection", "10")
       .option("projection-cost", "W", "learned: weight of the costs in the projection", "0.3")
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
+      .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
+      .option("ipopt-options", "FILE", "an Ipopt options file read after stride's settings (none by default)")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .flag("fix-phases", "do not optimize the phase durations")
       .flag("fix-feet", "fix phase durations and footholds (only swing heights adapt)")
@@ -149,6 +151,12 @@ int verb_plan(int argc, char** argv) {
   nlp::SolverOptions options;
   options.max_iter = iters;
   options.print_level = static_cast<int>(args.get_int("print-level", 0, 12));
+  const std::string low_rank = args.get("low-rank");
+  if (low_rank != "extended" && low_rank != "sherman-morrison") {
+    throw UsageError("--low-rank '" + low_rank + "': expected extended or sherman-morrison");
+  }
+  options.low_rank_extended = low_rank == "extended";
+  if (args.has("ipopt-options")) options.ipopt_options_file = args.get("ipopt-options");
   // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
   options.project_only = learned && !args.flag_set("refine");

@@ -43,21 +43,25 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 }
 
 // A 3-vector quantity of the trajectory at one time and its derivative: sum over terms of
-// d[i] * dx[col[i]].
+// d[i] * dx[col[i]]. For the pattern pass, keep[i] marks (1) the components of d[i] that may be
+// zero at this point only (they move with a phase's switch times) and belong in the pattern
+// anyway; unmarked components are exact for every x, and a zero there is left out.
 struct Lin3 {
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
   int n = 0;
   std::array<int, kMaxTerms> col{};
   std::array<Eigen::Vector3d, kMaxTerms> d{};
+  std::array<Eigen::Vector3d, kMaxTerms> keep{};
   void clear() {
     v.setZero();
     n = 0;
   }
-  void add(int c, const Eigen::Vector3d& coef) {
+  void add(int c, const Eigen::Vector3d& coef, const Eigen::Vector3d& keep_zero = Eigen::Vector3d::Zero()) {
     if (c < 0) return;
     if (n >= kMaxTerms) throw std::logic_error("nlp: Lin3 term capacity exceeded");
     col[n] = c;
     d[n] = coef;
+    keep[n] = keep_zero;
     ++n;
   }
 };
@@ -267,18 +271,21 @@ struct Formulation::Impl {
     out.v += nodes * bs.value;
     const int ids[4] = {a, a, b, b};
     const int offs[4] = {0, 3, 0, 3};
+    // With constant end times tau and h are the same for every x, so the basis (and its zeros,
+    // e.g. the rates' at a node) is exact; with variable ones they move with the times.
+    const bool timed = time_var[t0] >= 0 || time_var[t1] >= 0;
     for (int i = 0; i < 4; ++i) {
       for (int d = 0; d < 3; ++d) {
         Eigen::Vector3d c = Eigen::Vector3d::Zero();
         c[d] = bs.value[i];
-        out.add(slot(ids[i], offs[i] + d), c);
+        out.add(slot(ids[i], offs[i] + d), c, timed ? Eigen::Vector3d(Eigen::Vector3d::Unit(d)) : Eigen::Vector3d(Eigen::Vector3d::Zero()));
       }
     }
-    if (time_var[t0] >= 0 || time_var[t1] >= 0) {
+    if (timed) {
       const Eigen::Vector3d dtau = nodes * bs.dtau, dh = nodes * bs.dh;
       // d tau / d T0 = -(1 - fa), d tau / d T1 = -fa; d h / d T0 = -(fb - fa) = -d h / d T1.
-      out.add(time_var[t0], -(1 - fa) * dtau - (fb - fa) * dh);
-      out.add(time_var[t1], -fa * dtau + (fb - fa) * dh);
+      out.add(time_var[t0], -(1 - fa) * dtau - (fb - fa) * dh, Eigen::Vector3d::Ones());
+      out.add(time_var[t1], -fa * dtau + (fb - fa) * dh, Eigen::Vector3d::Ones());
     }
   }
 
@@ -364,11 +371,20 @@ struct Formulation::Impl {
       acc[static_cast<size_t>(r) * n + col] += v;
     }
   }
+  // Rows r.. += j * dq. In the pattern pass the values are those of a generic point (see build),
+  // so a zero product is a structural zero unless the term says otherwise.
   template <class M>
   void add_lin(int r, const M& j, const Lin3& q) {
     if (!want_jac) return;
     for (int i = 0; i < q.n; ++i) {
       const Eigen::Matrix<double, M::RowsAtCompileTime, 1> c = j * q.d[i];
+      if (structure) {
+        const Eigen::Matrix<double, M::RowsAtCompileTime, 1> moving = j.cwiseAbs() * q.keep[i];
+        for (int k = 0; k < M::RowsAtCompileTime; ++k) {
+          if (c[k] != 0.0 || moving[k] != 0.0) building[row0 + r + k].push_back(q.col[i]);
+        }
+        continue;
+      }
       for (int k = 0; k < M::RowsAtCompileTime; ++k) add(r + k, q.col[i], c[k]);
     }
   }
@@ -618,8 +634,18 @@ void Formulation::Impl::build() {
   grad_scratch.assign(n, 0.0);
   x_scratch = Eigen::VectorXd::Zero(n);
   x.setZero();
-  // Values do not matter for the pattern, but keep the times at their nominal values.
+  // The pattern pass runs at a generic point: every node value a distinct non-zero number (so that
+  // rotations, cross products and their derivatives have no accidental zeros and a zero product
+  // in add_lin is a structural one), the times at their nominal values (the terms that move with
+  // them are kept whatever their value). The values are put back afterwards.
+  const std::vector<double> saved = node_val;
+  for (size_t i = 0; i < node_val.size(); ++i) {
+    if (static_cast<int>(i / 6) == zero_node) continue;
+    const double u = std::sin(12.9898 * static_cast<double>(i + 1)) * 43758.5453;
+    node_val[i] = 0.2 + 0.6 * (u - std::floor(u));
+  }
   eval_rows(x.data(), nullptr, reinterpret_cast<double*>(1));
+  node_val = saved;
   structure = false;
   row_ptr.assign(m + 1, 0);
   for (int r = 0; r < m; ++r) {
@@ -817,8 +843,8 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
               q.add(slot(id, 3 + d), sign * dur / 9.0 * Eigen::Vector3d::Unit(d));
             }
             const Eigen::Vector3d dt1 = sign / 9.0 * rate(id);
-            q.add(time_var[ph.t1], dt1);
-            q.add(time_var[ph.t0], Eigen::Vector3d(-dt1));
+            q.add(time_var[ph.t1], dt1, Eigen::Vector3d::Ones());
+            q.add(time_var[ph.t0], Eigen::Vector3d(-dt1), Eigen::Vector3d::Ones());
             begin(blocks[6].first + 5 * hull++);
             const Eigen::Matrix<double, 5, 1> gv = a * q.v;
             for (int j = 0; j < 5; ++j) set_g(j, gv[j]);

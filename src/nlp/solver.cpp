@@ -6,6 +6,7 @@
 #include <IpTNLP.hpp>
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <vector>
 
@@ -278,8 +279,19 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetStringValue("linear_solver", "mumps");
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
-  if (s.app->Initialize() != Ipopt::Solve_Succeeded) {
-    throw std::runtime_error("nlp: Ipopt failed to initialize");
+  o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
+  if (!options.ipopt_options_file.empty()) {
+    std::ifstream probe(options.ipopt_options_file);
+    if (!probe) {
+      throw std::invalid_argument("nlp: cannot read the Ipopt options file " + options.ipopt_options_file);
+    }
+  }
+  // Initialize("") reads no file (Initialize() would read ./ipopt.opt).
+  if (s.app->Initialize(options.ipopt_options_file) != Ipopt::Solve_Succeeded) {
+    throw std::runtime_error("nlp: Ipopt failed to initialize" +
+                             (options.ipopt_options_file.empty()
+                                  ? std::string()
+                                  : " (check the options file " + options.ipopt_options_file + ")"));
   }
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "stride/nlp/formulation.hpp"
@@ -40,6 +41,17 @@ struct SolverOptions {
   // solve but 2-3 times the iterations at 1.0. Both weights 10 times larger (10, 0.3) took 12-15
   // iterations where (1, 0.03) took 13-21, and 10 times smaller took more.
   double projection_cost_weight = 0.3;
+  // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
+  // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
+  // false, Ipopt's default "sherman-morrison" (a factorization of the diagonal part and 2 x
+  // history extra back-solves every iteration). Measured (stride plan, quiet machine, 88-89
+  // iterations each): flat 18.4 -> 12.2 ms and single pallet 31.7 -> 17.9 ms per iteration, the
+  // same iteration counts.
+  bool low_rank_extended = true;
+  // An Ipopt options file read after the options above (they can be overridden there, e.g. to
+  // try MUMPS settings); empty: none. Ipopt's own default, ./ipopt.opt, is never read, so the
+  // directory a planner is started in cannot change how it plans.
+  std::string ipopt_options_file;
   int print_level = 0;
   double max_cpu_s = 30.0;
 };
