@@ -256,6 +256,21 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
+  // Ipopt builds its algorithm objects (the mu strategy among them) and MUMPS's symbolic
+  // factorization on OptimizeTNLP. ReOptimizeTNLP with warm_start_same_structure keeps both, so a
+  // re-solve of the same problem (the pattern never changes) skips the analysis; a change of solve
+  // kind (projection: monotone mu; otherwise adaptive) needs the rebuild.
+  int built_kind = -1;  // -1: nothing built yet; else 1 projection, 0 otherwise
+  Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, int kind) {
+    Ipopt::OptionsList& o = *app->Options();
+    if (built_kind == kind) {
+      o.SetStringValue("warm_start_same_structure", "yes");
+      return app->ReOptimizeTNLP(tnlp);
+    }
+    o.SetStringValue("warm_start_same_structure", "no");
+    built_kind = kind;
+    return app->OptimizeTNLP(tnlp);
+  }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
 };
 
@@ -329,18 +344,19 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // included): feasible to the tolerance with the cost reduced, not a certified optimum.
   o.SetIntegerValue("max_iter", s.options.max_iter);
   a.set_phase(!two_phase && !project);
-  Ipopt::ApplicationReturnStatus rs = s.app->OptimizeTNLP(tnlp);
+  const int kind = project ? 1 : 0;
+  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, kind);
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
     a.x0() = a.x();
     a.set_phase(true);
     a.keep_if_best(a.x());
     o.SetIntegerValue("max_iter", s.options.max_iter - polish - a.iterations());
-    s.app->OptimizeTNLP(tnlp);
+    s.optimize(tnlp, kind);
     a.x0() = a.x();
     a.set_phase(false);
     o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
-    rs = s.app->OptimizeTNLP(tnlp);
+    rs = s.optimize(tnlp, kind);
     a.keep_if_best(a.x());
   }
   const std::int64_t t_end = core::now_ns();

@@ -77,6 +77,35 @@ TEST(SolverTest, ReadsOnlyTheNamedIpoptOptionsFile) {
   EXPECT_LE(named_iterations, 2);
 }
 
+// A Solver re-used for another task (Ipopt re-optimizes with its structures kept) plans exactly
+// what a fresh one plans: nothing of the previous solve (quasi-Newton pairs, multipliers,
+// MUMPS's pivots) carries over.
+TEST(SolverTest, ReSolvingEqualsAFreshSolve) {
+  const terrain::HeightMap flat;
+  Formulation nlp(flat_spec(), robot(), flat);
+  Eigen::VectorXd x0(nlp.num_variables());
+  Task a, b;
+  a.start = Eigen::Vector3d(-1.2, 0.3, 0.2);
+  b.start = Eigen::Vector3d(-0.8, -0.2, -0.1);
+  for (bool project : {false, true}) {
+    SolverOptions options;
+    options.max_iter = 30;
+    options.project_only = project;
+    Solver reused(nlp, options);
+    nlp.set_task(a);
+    nlp.heuristic(x0);
+    reused.solve(x0);
+    nlp.set_task(b);
+    nlp.heuristic(x0);
+    const SolveResult again = reused.solve(x0);
+    Solver fresh(nlp, options);
+    const SolveResult& first = fresh.solve(x0);
+    EXPECT_EQ(again.iterations, first.iterations) << project;
+    EXPECT_EQ(again.status, first.status) << project;
+    EXPECT_LE((again.x - first.x).lpNorm<Eigen::Infinity>(), 1e-9) << project;
+  }
+}
+
 TEST(SolverTest, FlatTrotConvergesFromTheHeuristic) {
   const terrain::HeightMap flat;
   ProblemSpec spec = flat_spec();
