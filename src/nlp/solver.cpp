@@ -72,12 +72,15 @@ class Adapter : public Ipopt::TNLP {
   const std::vector<double>& trace_violation() const { return trace_violation_; }
   const std::vector<double>& trace_cost() const { return trace_cost_; }
   void set_stop_when_feasible(bool stop) { stop_when_feasible_ = stop; }
+  void set_time_limit(double seconds) { time_limit_ns_ = static_cast<std::int64_t>(seconds * 1e9); }
+  bool timed_out() const { return timed_out_; }
 
   Eigen::VectorXd& x0() { return x0_; }
   const Eigen::VectorXd& x() const { return x_; }
   void start_clock() {
     t_start_ = core::now_ns();
     t_first_ = t_last_ = t_start_;
+    timed_out_ = false;
     iterations_ = 0;
     iteration_offset_ = 0;
     objective_ = 0.0;
@@ -219,6 +222,10 @@ class Adapter : public Ipopt::TNLP {
     trace_cost_.resize(iterations_ + 1, last_cost_);
     trace_violation_[iterations_] = last_violation_;
     trace_cost_[iterations_] = last_cost_;
+    if (t - t_start_ > time_limit_ns_) {
+      timed_out_ = true;
+      return false;
+    }
     return !(stop_when_feasible_ && last_violation_ <= tol_);
   }
   void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
@@ -233,6 +240,8 @@ class Adapter : public Ipopt::TNLP {
   Formulation& nlp_;
   Eigen::VectorXd x0_, x_;
   std::int64_t t_start_ = 0, t_first_ = 0, t_last_ = 0;
+  std::int64_t time_limit_ns_ = std::numeric_limits<std::int64_t>::max();
+  bool timed_out_ = false;
   int iterations_ = 0, iteration_offset_ = 0;
   double objective_ = 0.0;
   double obj_scaling_ = 1.0;
@@ -288,7 +297,10 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetNumericValue("acceptable_constr_viol_tol", options.constraint_tol);
   o.SetNumericValue("dual_inf_tol", 1e2);
   o.SetNumericValue("compl_inf_tol", 1e-2);
-  o.SetNumericValue("max_cpu_time", options.max_cpu_s);
+  // The time limit is the adapter's (wall clock from the call to solve(), all phases): Ipopt 3.11's
+  // max_cpu_time counts from the first OptimizeTNLP, so a re-used Solver (ReOptimizeTNLP) hit it
+  // after 30 s in total and every later solve stopped at once.
+  o.SetNumericValue("max_cpu_time", 1e9);
   o.SetStringValue("jacobian_approximation", "exact");
   o.SetStringValue("hessian_approximation", "limited-memory");
   o.SetStringValue("linear_solver", "mumps");
@@ -323,6 +335,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool two_phase = costs && s.options.two_phase && !project;
   a.x0() = x0;
   a.set_stop_when_feasible(project);
+  a.set_time_limit(s.options.max_cpu_s);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
   // small bound pushes keep Ipopt from first moving it into the interior (measured on four
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
@@ -362,7 +375,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const std::int64_t t_end = core::now_ns();
   SolveResult& r = s.result;
   r.ipopt_status = static_cast<int>(rs);
-  r.status = map_ipopt_status(r.ipopt_status);
+  r.status = a.timed_out() ? SolveStatus::kMaxIter : map_ipopt_status(r.ipopt_status);
   r.iterations = a.iterations();
   r.solve_ms = (t_end - s.adapter->t_start()) / 1e6;
   r.first_iter_ms = r.iterations > 0 ? (s.adapter->t_first() - s.adapter->t_start()) / 1e6 : r.solve_ms;

@@ -106,6 +106,36 @@ TEST(SolverTest, ReSolvingEqualsAFreshSolve) {
   }
 }
 
+// The time limit is per solve: a re-used Solver whose solves together take longer than the limit
+// still converges on each (Ipopt 3.11's own max_cpu_time counted from the first solve, and a
+// long gen or eval run stopped every solve after the first 30 s); one that is too short stops.
+TEST(SolverTest, TimeLimitIsPerSolve) {
+  const terrain::HeightMap flat;
+  ProblemSpec spec = flat_spec();  // no costs: feasibility solves of 0.1-0.2 s
+  Formulation nlp(spec, robot(), flat);
+  Eigen::VectorXd x0(nlp.num_variables());
+  SolverOptions options;
+  options.max_cpu_s = 1.0;
+  Solver solver(nlp, options);
+  double total_ms = 0.0;
+  int solves = 0;
+  for (; solves < 40 && total_ms < 2500.0; ++solves) {
+    Task task;
+    task.start = Eigen::Vector3d(-1.0 + 0.02 * solves, 0.1, 0.1);
+    nlp.set_task(task);
+    nlp.heuristic(x0);
+    const SolveResult& r = solver.solve(x0);
+    EXPECT_EQ(r.status, SolveStatus::kConverged) << "solve " << solves << " after " << total_ms << " ms";
+    total_ms += r.solve_ms;
+  }
+  EXPECT_GT(total_ms, 1000.0 * options.max_cpu_s) << solves << " solves";
+  options.max_cpu_s = 1e-4;
+  Solver hurried(nlp, options);
+  const SolveResult& r = hurried.solve(x0);
+  EXPECT_EQ(r.status, SolveStatus::kMaxIter);
+  EXPECT_LE(r.iterations, 1);
+}
+
 TEST(SolverTest, FlatTrotConvergesFromTheHeuristic) {
   const terrain::HeightMap flat;
   ProblemSpec spec = flat_spec();

@@ -53,6 +53,8 @@ struct SolverOptions {
   // directory a planner is started in cannot change how it plans.
   std::string ipopt_options_file;
   int print_level = 0;
+  // Time limit of one solve() (wall clock, all phases together), checked after every iteration;
+  // reached: status max_iter.
   double max_cpu_s = 30.0;
 };
 
