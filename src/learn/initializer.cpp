@@ -71,10 +71,6 @@ void LearnedInitializer::guess(const Eigen::Vector3d& task, const terrain::Palle
   // Footholds blended across a step edge: onto the level the network's height says, kEdgeMargin off
   // the edge (the edge cost's intent).
   nlp_->snap_footholds(x, kEdgeMargin);
-  // The apexes' x and y are not learned: they are free in the problem (see smooth_swings), so the
-  // training data hold whatever the solver left there, and the regression's blend of those made
-  // steps that happen in half a swing.
-  nlp_->smooth_swings(x);
   x = x.cwiseMax(nlp_->x_lower()).cwiseMin(nlp_->x_upper());
 }
 

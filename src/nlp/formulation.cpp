@@ -1032,31 +1032,6 @@ std::uint64_t Formulation::layout_hash() const {
   return h;
 }
 
-int Formulation::smooth_swings(Eigen::Ref<Eigen::VectorXd> x) const {
-  const Impl& s = *impl_;
-  auto get = [&](int node, int k) {
-    const int var = s.slot(node, k);
-    return var >= 0 ? x[var] : s.node_val[node * 6 + k];
-  };
-  auto time = [&](int t) { return s.time_var[t] >= 0 ? x[s.time_var[t]] : s.time_val[t]; };
-  int set = 0;
-  for (int f = 0; f < kNumFeet; ++f) {
-    for (const Impl::Phase& ph : s.phases[f]) {
-      if (ph.stance) continue;
-      const double dur = time(ph.t1) - time(ph.t0);
-      for (int d = 0; d < 2; ++d) {
-        const int pos = s.slot(ph.foot_node, d), rate = s.slot(ph.foot_node, 3 + d);
-        if (pos < 0 || rate < 0) continue;  // kFixFeet: the apex's x and y are not variables
-        const double a = get(ph.prev, d), b = get(ph.next, d);
-        x[pos] = 0.5 * (a + b);
-        x[rate] = 1.5 * (b - a) / dur;
-        ++set;
-      }
-    }
-  }
-  return set;
-}
-
 int Formulation::snap_footholds(Eigen::Ref<Eigen::VectorXd> x, double margin) const {
   const Impl& s = *impl_;
   if (s.map.kind() == terrain::TerrainKind::kFlat) return 0;

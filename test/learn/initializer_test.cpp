@@ -76,10 +76,8 @@ TEST(InitializerTest, GuessMovesWithThePalletAndAllocatesNothing) {
     EXPECT_EQ(scope.count(), 0);
   }
   // The network says the canonical heuristic (to float precision); the guess is it moved, with
-  // footholds near the edges snapped off them as on the moved pallet and the swings made the
-  // rest-to-rest cubics of those steps.
+  // footholds near the edges snapped off them as on the moved pallet.
   EXPECT_GT(f1.snap_footholds(h1, kEdgeMargin), 0);  // evenly spaced footholds meet the edges
-  EXPECT_GT(f1.smooth_swings(h1), 0);
   h1 = h1.cwiseMax(f1.x_lower()).cwiseMin(f1.x_upper());
   EXPECT_LT((g - h1).cwiseAbs().maxCoeff(), 1e-4);
 }

@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <random>
-#include <vector>
 
 #include "stride/config/board.hpp"
 #include "stride/nlp/formulation.hpp"
@@ -141,71 +140,6 @@ TEST(LayoutTest, SnapMovesFootholdsOffEdgesToTheLevelTheirHeightNames) {
   const Eigen::VectorXd before = x;
   EXPECT_EQ(f.snap_footholds(x, 0.08), 0);
   EXPECT_EQ(x, before);
-}
-
-// smooth_swings: every swing becomes the rest-to-rest cubic of its step (speed at most 1.5 step /
-// duration, reached at the apex), whatever the apex variables were; costs and every constraint
-// row but the kinematic box are unchanged (nothing else depends on the apex's x and y).
-TEST(LayoutTest, SmoothSwingsMakesEachSwingTheRestToRestCubic) {
-  const terrain::HeightMap flat;
-  Formulation f(scenario_spec(terrain::TerrainKind::kFlat, true), robot(), flat);
-  f.set_task(scenario_task(terrain::TerrainKind::kFlat, Eigen::Vector3d(-1.2, 0.2, 0.1), {}));
-  Eigen::VectorXd x(f.num_variables());
-  f.heuristic(x);
-  std::mt19937 rng(3);
-  std::normal_distribution<double> noise(0.0, 0.1);
-  for (double& v : x) v += 0.2 * noise(rng) * 0.01;  // small everywhere
-  Eigen::VectorXd rough = x;
-  const int set = f.smooth_swings(rough);  // find the apex coordinates: those it sets
-  Eigen::VectorXd probe = rough;
-  for (int i = 0; i < x.size(); ++i) {
-    if (probe[i] != x[i]) probe[i] = x[i] + 5.0 * noise(rng);  // a wild regression of the apexes
-  }
-  EXPECT_EQ(set, 2 * f.spec().steps);
-  Eigen::VectorXd smooth = probe;
-  EXPECT_EQ(f.smooth_swings(smooth), set);
-  EXPECT_NEAR(f.cost(smooth.data()), f.cost(probe.data()), 1e-9 * std::max(1.0, f.cost(probe.data())));
-  Eigen::VectorXd g0(f.num_constraints()), g1(f.num_constraints());
-  f.constraints(probe.data(), g0.data());
-  f.constraints(smooth.data(), g1.data());
-  for (const Block& b : f.constraint_blocks()) {
-    if (b.name == "kinematic_box") continue;
-    EXPECT_LE((g1 - g0).segment(b.first, b.count).lpNorm<Eigen::Infinity>(), 1e-12) << b.name;
-  }
-  // Along each swing of each foot: horizontal speed within 1.5 step / duration and never backwards.
-  const double dt = 0.002;
-  for (int foot = 0; foot < kNumFeet; ++foot) {
-    double t = 0.0;
-    while (t < f.spec().horizon) {
-      State s = f.sample(smooth.data(), t);
-      if (s.contact[foot]) {
-        t += dt;
-        continue;
-      }
-      const double t0 = t - dt;
-      const Eigen::Vector2d a = f.sample(smooth.data(), t0).foot[foot].head<2>();
-      std::vector<Eigen::Vector2d> path;
-      while (t < f.spec().horizon && !f.sample(smooth.data(), t).contact[foot]) {
-        path.push_back(f.sample(smooth.data(), t).foot[foot].head<2>());
-        t += dt;
-      }
-      const Eigen::Vector2d b = f.sample(smooth.data(), t).foot[foot].head<2>();
-      const double duration = t - t0, step = (b - a).norm();
-      const Eigen::Vector2d dir = step > 1e-9 ? Eigen::Vector2d((b - a) / step) : Eigen::Vector2d::Zero();
-      Eigen::Vector2d prev = a;
-      for (const Eigen::Vector2d& p : path) {
-        EXPECT_LE((p - prev).norm() / dt, 1.5 * step / (duration - 2 * dt) + 1e-6) << foot << " at " << t;
-        EXPECT_GE((p - prev).dot(dir), -1e-9) << foot;
-        prev = p;
-      }
-    }
-  }
-  ProblemSpec fixed = flat_spec();
-  fixed.variant = Variant::kFixFeet;
-  Formulation ff(fixed, robot(), flat);
-  Eigen::VectorXd xf(ff.num_variables());
-  ff.heuristic(xf);
-  EXPECT_EQ(ff.smooth_swings(xf), 0);
 }
 
 TEST(LayoutTest, SolverTraceStartsAtTheGuessAndEndsAtTheResult) {

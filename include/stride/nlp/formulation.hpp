@@ -157,15 +157,6 @@ class Formulation {
   // regression's guess blends the two sides of an edge; this picks one. Returns how many moved.
   int snap_footholds(Eigen::Ref<Eigen::VectorXd> x, double margin) const;
 
-  // Puts every swing apex's x and y at the midpoint of its neighbouring footholds and its x and y
-  // rates at 1.5 times the step over the swing's duration (footholds and times as in x): the
-  // two-segment swing is then the single cubic from rest to rest, the least squared acceleration
-  // for that step. Nothing but the kinematic box at nodes inside a swing depends on these
-  // variables (no cost, no dynamics), so solutions leave them wherever the guess put them; a
-  // regression's apex far from the midpoint made a 0.4 m step in the second half of the swing
-  // (4 m/s feet). Returns how many coordinates were set (0 in kFixFeet).
-  int smooth_swings(Eigen::Ref<Eigen::VectorXd> x) const;
-
   // New start and goal: moves the bounds of the initial and final state (and in kFixFeet the
   // fixed footholds). Does not allocate.
   void set_task(const Task& task);
