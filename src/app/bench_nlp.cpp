@@ -1,8 +1,9 @@
 // stride bench nlp: the paper's Table I on this machine. For each variant (full, phases fixed,
 // phases and feet fixed), terrain (flat trot; pallet walk on the single pallet) and with or
 // without costs: the first-iteration and mean per-iteration time over 100 Ipopt iterations
-// (tolerances set unreachable so that all 100 run), then a whole solve from the heuristic with
-// the normal tolerances. Then the convergence rate over sampled flat-ground tasks. Reports only.
+// (tolerances set unreachable so that all 100 run), the same again with the same Solver (a
+// re-solve, as onboard), then a whole solve from the heuristic with the normal tolerances. Then
+// the convergence rate over sampled flat-ground tasks. Reports only.
 #include <cstdio>
 #include <random>
 #include <string>
@@ -23,6 +24,7 @@ struct Row {
   bool costs = false;
   int variables = 0, timed_iterations = 0, iterations = 0;
   double first_iter_ms = 0, mean_iter_ms = 0, solve_ms = 0;
+  double resolve_first_iter_ms = 0, resolve_mean_iter_ms = 0;  // the same Solver again
   std::string status;
 };
 
@@ -83,6 +85,12 @@ int bench_nlp(const Args& args) {
         row.first_iter_ms = t.first_iter_ms;
         // Mean over iterations 2..N, so the first (with Ipopt's set-up) is reported on its own.
         row.mean_iter_ms = t.iterations > 1 ? (t.solve_ms - t.first_iter_ms) / (t.iterations - 1) : t.solve_ms;
+        // Onboard the Solver is built once: a re-solve keeps Ipopt's structures and MUMPS's
+        // symbolic analysis (see nlp/solver.cpp), so its first iteration is the one a plan pays.
+        const nlp::SolveResult& again = timer.solve(x0);
+        row.resolve_first_iter_ms = again.first_iter_ms;
+        row.resolve_mean_iter_ms = again.iterations > 1 ? (again.solve_ms - again.first_iter_ms) / (again.iterations - 1)
+                                                        : again.solve_ms;
         nlp::SolverOptions whole;
         whole.low_rank_extended = extended;
         nlp::Solver solver(problem, whole);
@@ -139,6 +147,8 @@ int bench_nlp(const Args& args) {
           .field("variables", r.variables)
           .field("first_iter_ms", r.first_iter_ms)
           .field("mean_iter_ms", r.mean_iter_ms)
+          .field("resolve_first_iter_ms", r.resolve_first_iter_ms)
+          .field("resolve_mean_iter_ms", r.resolve_mean_iter_ms)
           .field("timed_iterations", r.timed_iterations)
           .field("iterations", r.iterations)
           .field("solve_ms", r.solve_ms)
@@ -161,8 +171,9 @@ int bench_nlp(const Args& args) {
   std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS, limited-memory "
               "Hessian, %s KKT solve); per-iteration ms over 100 iterations; solve from the "
               "heuristic\n", low_rank.c_str());
-  std::printf("%-14s %-8s %-6s %5s | %9s %9s | %6s %9s %-10s | paper first/mean\n", "variant",
-              "env", "costs", "vars", "first ms", "mean ms", "iters", "solve ms", "status");
+  std::printf("%-14s %-8s %-6s %5s | %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
+              "variant", "env", "costs", "vars", "first ms", "mean ms", "re first", "re mean",
+              "iters", "solve ms", "status");
   for (const Row& r : rows) {
     double pf = 0, pm = 0;
     for (const PaperRow& p : kPaper) {
@@ -171,8 +182,9 @@ int bench_nlp(const Args& args) {
         pm = r.env == "flat" ? p.flat_mean : p.pallet_mean;
       }
     }
-    std::printf("%-14s %-8s %-6s %5d | %9.2f %9.2f | %6d %9.1f %-10s | %s\n", r.variant.c_str(),
-                r.env.c_str(), r.costs ? "yes" : "no", r.variables, r.first_iter_ms, r.mean_iter_ms,
+    std::printf("%-14s %-8s %-6s %5d | %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %-10s | %s\n",
+                r.variant.c_str(), r.env.c_str(), r.costs ? "yes" : "no", r.variables,
+                r.first_iter_ms, r.mean_iter_ms, r.resolve_first_iter_ms, r.resolve_mean_iter_ms,
                 r.iterations, r.solve_ms, r.status.c_str(),
                 r.costs ? (std::to_string(int(pf)) + " / " + std::to_string(int(pm))).c_str() : "");
   }
