@@ -181,19 +181,24 @@ int verb_plan(int argc, char** argv) {
     init_ms = (core::now_ns() - t0) / 1e6;
   }
   init_violation = problem.max_violation(x0.data());
-  // Where the guess is infeasible, per constraint block (rows in their own units: N, m, rad).
-  std::vector<std::pair<std::string, double>> init_blocks;
-  {
+  // Where a point is infeasible, per constraint block (rows in their own units: N, m, rad), and
+  // its variable bounds.
+  auto violation_by_block = [&problem](const Eigen::VectorXd& x) {
+    std::vector<std::pair<std::string, double>> blocks;
     Eigen::VectorXd g(problem.num_constraints());
-    problem.constraints(x0.data(), g.data());
+    problem.constraints(x.data(), g.data());
     for (const nlp::Block& b : problem.constraint_blocks()) {
       double v = 0.0;
       for (int i = b.first; i < b.first + b.count; ++i) {
         v = std::max({v, problem.g_lower()[i] - g[i], g[i] - problem.g_upper()[i]});
       }
-      init_blocks.emplace_back(b.name, v);
+      blocks.emplace_back(b.name, v);
     }
-  }
+    const double bounds = std::max((problem.x_lower() - x).maxCoeff(), (x - problem.x_upper()).maxCoeff());
+    blocks.emplace_back("variable_bounds", std::max(0.0, bounds));
+    return blocks;
+  };
+  const std::vector<std::pair<std::string, double>> init_blocks = violation_by_block(x0);
   const nlp::SolveResult& r = solver.solve(x0);
 
   bool wrote = true;
@@ -241,8 +246,10 @@ int verb_plan(int argc, char** argv) {
       w.field(problem.cost_term_name(k), problem.cost_term(k, x0.data(), nullptr));
     }
     w.end_object()
-        .field("max_violation", r.max_violation)
-        .field("max_force_n", r.max_force_n);
+        .field("max_violation", r.max_violation);
+    w.key("violation_by_block").begin_object();
+    for (const auto& [name, v] : violation_by_block(r.x)) w.field(name, v);
+    w.end_object().field("max_force_n", r.max_force_n);
     if (!out.empty()) w.field("out", out).field("written", wrote);
     w.end_object();
     std::printf("%s\n", w.str().c_str());

@@ -96,6 +96,16 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
   EXPECT_EQ(json_value(plan.out, "init"), "learned") << plan.out;
   EXPECT_EQ(json_value(plan.out, "status"), "converged") << plan.out;
   EXPECT_EQ(plan.exit_code, 0);
+  {
+    // The result's violation per constraint block and of the bounds, all within the tolerance.
+    const std::size_t at = plan.out.find("\"violation_by_block\": {");
+    ASSERT_NE(at, std::string::npos) << plan.out;
+    const std::string blocks = plan.out.substr(at + 22, plan.out.find('}', at) - at - 22);
+    for (const char* name : {"dynamics", "kinematic_box", "terrain", "force_hull", "variable_bounds"}) {
+      const double v = json_number(blocks, name);
+      EXPECT_TRUE(v >= 0.0 && v <= 1e-4) << name << " " << v << " in " << blocks;
+    }
+  }
   // The flat net for the pallet problem (another layout): refused, naming the file.
   const Output wrong = run_stride("plan --env single_pallet --task -1,0,0 --init learned --weights " + dir + "/net.bin");
   EXPECT_EQ(wrong.exit_code, 1);
