@@ -45,10 +45,7 @@ int bench_nlp(const Args& args) {
   const nlp::RobotParams robot = nlp::robot_params_from_board(board);
   const int tasks = args.has("tasks") ? static_cast<int>(args.get_int("tasks", 0, 10000)) : 50;
   const bool json = args.flag_set("json");
-  const std::string low_rank = args.get("low-rank");
-  if (low_rank != "extended" && low_rank != "sherman-morrison") {
-    throw UsageError("--low-rank '" + low_rank + "': expected extended or sherman-morrison");
-  }
+  const std::string low_rank = args.get_choice("low-rank", {"extended", "sherman-morrison"});
   const bool extended = low_rank == "extended";
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   std::vector<Row> rows;

@@ -152,6 +152,16 @@ double Args::get_double(const std::string& name, double min, double max) const {
   return v;
 }
 
+std::string Args::get_choice(const std::string& name, std::initializer_list<const char*> choices) const {
+  const std::string v = get(name);
+  std::string allowed;
+  for (const char* c : choices) {
+    if (v == c) return v;
+    allowed += (allowed.empty() ? "" : ", ") + std::string(c);
+  }
+  throw UsageError("--" + name + " '" + v + "': expected one of: " + allowed);
+}
+
 long Args::get_int(const std::string& name, long min, long max) const {
   const std::string text = get(name);
   errno = 0;

@@ -125,10 +125,7 @@ int verb_plan(int argc, char** argv) {
   if (!args.has("task")) throw UsageError("--task X,Y,YAW is required");
   const Eigen::Vector3d task_in = parse_triple(args, "task");
   const Eigen::Vector3d pallet_in = parse_triple(args, "pallet");
-  const std::string init = args.get("init");
-  if (init != "heuristic" && init != "learned") {
-    throw UsageError("--init '" + init + "': expected heuristic or learned");
-  }
+  const std::string init = args.get_choice("init", {"heuristic", "learned"});
   const bool learned = init == "learned";
   const int iters = static_cast<int>(args.get_int("iters", 1, 10000));
   const terrain::PalletPose pallet{pallet_in.x(), pallet_in.y(), pallet_in.z()};
@@ -151,11 +148,7 @@ int verb_plan(int argc, char** argv) {
   nlp::SolverOptions options;
   options.max_iter = iters;
   options.print_level = static_cast<int>(args.get_int("print-level", 0, 12));
-  const std::string low_rank = args.get("low-rank");
-  if (low_rank != "extended" && low_rank != "sherman-morrison") {
-    throw UsageError("--low-rank '" + low_rank + "': expected extended or sherman-morrison");
-  }
-  options.low_rank_extended = low_rank == "extended";
+  options.low_rank_extended = args.get_choice("low-rank", {"extended", "sherman-morrison"}) == "extended";
   if (args.has("ipopt-options")) options.ipopt_options_file = args.get("ipopt-options");
   // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.

@@ -186,8 +186,7 @@ Eigen::Vector3d parse_triple(const std::string& option, const std::string& text)
 
 int run(const Args& args) {
   const std::string scenario = args.get("scenario");
-  const std::string init = args.get("init");
-  if (init != "heuristic" && init != "learned") throw UsageError("--init '" + init + "': expected heuristic or learned");
+  const std::string init = args.get_choice("init", {"heuristic", "learned"});
   Motion motion = Motion::kStand;
   if (scenario == "sway") {
     motion = Motion::kSway;
@@ -199,14 +198,8 @@ int run(const Args& args) {
     throw UsageError("--scenario '" + scenario +
                      "': expected one of: stand, sway, trot_in_place, flat");
   }
-  const std::string target = args.get("target");
-  if (target != "sim" && target != "robot") {
-    throw UsageError("--target '" + target + "': expected sim or robot");
-  }
-  const std::string controller_name = args.get("controller");
-  if (controller_name != "wbc" && controller_name != "pd") {
-    throw UsageError("--controller '" + controller_name + "': expected wbc or pd");
-  }
+  const std::string target = args.get_choice("target", {"sim", "robot"});
+  const std::string controller_name = args.get_choice("controller", {"wbc", "pd"});
   const bool use_wbc = controller_name == "wbc";
   if (!use_wbc && motion != Motion::kStand) {
     throw UsageError("--controller pd: only the stand scenario runs without the whole-body "
@@ -229,10 +222,7 @@ int run(const Args& args) {
   std::unique_ptr<estimator::BaseStateSource> base_source;
   if (target == "sim") {
     sim::SimParams params;
-    const std::string start = args.get("start");
-    if (start != "lying" && start != "standing") {
-      throw UsageError("--start '" + start + "': expected lying or standing");
-    }
+    const std::string start = args.get_choice("start", {"lying", "standing"});
     params.initial = start == "lying" ? sim::InitialState::kLying : sim::InitialState::kStanding;
     const std::string terrain = args.get("terrain");
     if (terrain == "flat") {

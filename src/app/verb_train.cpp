@@ -548,15 +548,10 @@ GenConfig gen_config(const Args& args) {
   }
   c.shard = k;
   c.shards = n;
-  const std::string init = args.get("init");
-  if (init == "learned") {
+  if (args.get_choice("init", {"heuristic", "learned"}) == "learned") {
     c.weights = args.has("weights") ? args.get("weights") : "embedded";
-  } else if (init != "heuristic") {
-    throw UsageError("--init '" + init + "': expected heuristic or learned");
   }
-  const std::string mode = args.get("mode");
-  if (mode != "full" && mode != "project") throw UsageError("--mode '" + mode + "': expected full or project");
-  c.project = mode == "project";
+  c.project = args.get_choice("mode", {"full", "project"}) == "project";
   c.proximity = args.get_double("proximity", 0.0, 1e6);
   c.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
   c.pallet = parse_pallet(args);
@@ -657,10 +652,8 @@ void fit_options(const Args& args, FitConfig& c, const std::string& seed_option)
   c.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
   c.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
   c.options.weight_decay = args.get_double("weight-decay", 0.0, 1.0);
-  c.options.activation = args.get("activation") == "relu" ? learn::Activation::kRelu : learn::Activation::kTanh;
-  if (args.get("activation") != "relu" && args.get("activation") != "tanh") {
-    throw UsageError("--activation '" + args.get("activation") + "': expected tanh or relu");
-  }
+  c.options.activation = args.get_choice("activation", {"tanh", "relu"}) == "relu" ? learn::Activation::kRelu
+                                                                                     : learn::Activation::kTanh;
   c.category_weights = parse_reals(args.get("category-weights"), "category-weights", nlp::kNumCategories);
 }
 
@@ -878,9 +871,8 @@ int train_eval(int argc, char** argv) {
   Problem p(env, args.get("board"));
   const std::string out = args.get("out");
   make_dirs(out);
-  const std::string lmode = args.get("learned-mode");
+  const std::string lmode = args.get_choice("learned-mode", {"project", "full"});
   const terrain::PalletPose pallet = parse_pallet(args);
-  if (lmode != "project" && lmode != "full") throw UsageError("--learned-mode '" + lmode + "': expected project or full");
 
   struct Entry {
     std::string name, weights;

@@ -79,7 +79,9 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
     EXPECT_EQ(m[i].index, static_cast<std::int64_t>(i));
     // The same task solved the same way gives the same plan on any machine.
     for (const auto& r : recs) {
-      if (r.index == m[i].index) EXPECT_LT((r.x - m[i].x).cwiseAbs().maxCoeff(), 1e-9) << r.index;
+      if (r.index == m[i].index) {
+        EXPECT_LT((r.x - m[i].x).cwiseAbs().maxCoeff(), 1e-9) << r.index;
+      }
     }
   }
 
@@ -158,6 +160,12 @@ TEST(TrainTest, BadInputGivesClearErrors) {
   EXPECT_NE(o.out.find("--env 'moon'"), std::string::npos) << o.out;
   o = run_stride("train nosuchstep");
   EXPECT_EQ(o.exit_code, 2);
+  o = run_stride("train gen --env flat --mode fast --out " + dir);  // a choice names the allowed ones
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_NE(o.out.find("--mode 'fast': expected one of: full, project"), std::string::npos) << o.out;
+  o = run_stride("plan --env flat --task -1,0,0 --low-rank dense");
+  EXPECT_EQ(o.exit_code, 2);
+  EXPECT_NE(o.out.find("--low-rank 'dense': expected one of: extended, sherman-morrison"), std::string::npos) << o.out;
   // A run into a directory holding another run's data is refused, naming the file.
   ASSERT_EQ(run_stride(kGen + "--tasks 1 --jobs 1 --out " + dir).exit_code, 0);
   o = run_stride("train gen --env flat --mode project --iters 60 --seed 6 --tasks 1 --jobs 1 --out " + dir);

@@ -2,6 +2,7 @@
 // them, and reports a bad option or value with the option's name, the value and what is allowed.
 #pragma once
 
+#include <initializer_list>
 #include <map>
 #include <string>
 #include <vector>
@@ -32,6 +33,8 @@ class Args {
   // Typed getters: throw UsageError naming the option, the value and the allowed range.
   double get_double(const std::string& name, double min, double max) const;
   long get_int(const std::string& name, long min, long max) const;
+  // The value if it is one of choices; else UsageError "--name 'value': expected one of: a, b".
+  std::string get_choice(const std::string& name, std::initializer_list<const char*> choices) const;
 
   std::string usage() const;
   const std::string& command() const { return command_; }
