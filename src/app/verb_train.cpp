@@ -132,7 +132,7 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   const nlp::SolverOptions o;
   const double v[] = {w.base_z_velocity, w.base_angular_velocity, w.force, w.normal_force, w.edge,
                       w.swing_height, w.derivative_weight, w.edge_sigma, o.constraint_tol, o.tol,
-                      static_cast<double>(o.polish_iterations), o.two_phase ? 1.0 : 0.0, o.max_cpu_s,
+                      static_cast<double>(o.polish_iterations), o.two_phase ? 1.0 : 0.0, o.time_limit_s,
                       c.pallet.x, c.pallet.y, c.pallet.yaw};
   const std::uint64_t h = learn::fnv1a(v, sizeof v);
   return h == 0 ? 1 : h;

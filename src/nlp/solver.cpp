@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "stride/core/clock.hpp"
@@ -269,16 +270,12 @@ struct Solver::Impl {
   // factorization on OptimizeTNLP. ReOptimizeTNLP with warm_start_same_structure keeps both, so a
   // re-solve of the same problem (the pattern never changes) skips the analysis; a change of solve
   // kind (projection: monotone mu; otherwise adaptive) needs the rebuild.
-  int built_kind = -1;  // -1: nothing built yet; else 1 projection, 0 otherwise
-  Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, int kind) {
-    Ipopt::OptionsList& o = *app->Options();
-    if (built_kind == kind) {
-      o.SetStringValue("warm_start_same_structure", "yes");
-      return app->ReOptimizeTNLP(tnlp);
-    }
-    o.SetStringValue("warm_start_same_structure", "no");
-    built_kind = kind;
-    return app->OptimizeTNLP(tnlp);
+  std::optional<bool> built_for_projection;  // empty: nothing built yet
+  Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, bool projection) {
+    const bool same = built_for_projection == projection;
+    app->Options()->SetStringValue("warm_start_same_structure", same ? "yes" : "no");
+    built_for_projection = projection;
+    return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
   }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
 };
@@ -321,6 +318,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
                                   : " (check the options file " + options.ipopt_options_file + ")"));
   }
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
+  s.adapter->set_time_limit(options.time_limit_s);
   s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());
 }
 
@@ -335,7 +333,6 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool two_phase = costs && s.options.two_phase && !project;
   a.x0() = x0;
   a.set_stop_when_feasible(project);
-  a.set_time_limit(s.options.max_cpu_s);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
   // small bound pushes keep Ipopt from first moving it into the interior (measured on four
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
@@ -357,19 +354,18 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // included): feasible to the tolerance with the cost reduced, not a certified optimum.
   o.SetIntegerValue("max_iter", s.options.max_iter);
   a.set_phase(!two_phase && !project);
-  const int kind = project ? 1 : 0;
-  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, kind);
+  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project);
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
     a.x0() = a.x();
     a.set_phase(true);
     a.keep_if_best(a.x());
     o.SetIntegerValue("max_iter", s.options.max_iter - polish - a.iterations());
-    s.optimize(tnlp, kind);
+    s.optimize(tnlp, project);
     a.x0() = a.x();
     a.set_phase(false);
     o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
-    rs = s.optimize(tnlp, kind);
+    rs = s.optimize(tnlp, project);
     a.keep_if_best(a.x());
   }
   const std::int64_t t_end = core::now_ns();

@@ -115,7 +115,7 @@ TEST(SolverTest, TimeLimitIsPerSolve) {
   Formulation nlp(spec, robot(), flat);
   Eigen::VectorXd x0(nlp.num_variables());
   SolverOptions options;
-  options.max_cpu_s = 1.0;
+  options.time_limit_s = 1.0;
   Solver solver(nlp, options);
   double total_ms = 0.0;
   int solves = 0;
@@ -128,8 +128,8 @@ TEST(SolverTest, TimeLimitIsPerSolve) {
     EXPECT_EQ(r.status, SolveStatus::kConverged) << "solve " << solves << " after " << total_ms << " ms";
     total_ms += r.solve_ms;
   }
-  EXPECT_GT(total_ms, 1000.0 * options.max_cpu_s) << solves << " solves";
-  options.max_cpu_s = 1e-4;
+  EXPECT_GT(total_ms, 1000.0 * options.time_limit_s) << solves << " solves";
+  options.time_limit_s = 1e-4;
   Solver hurried(nlp, options);
   const SolveResult& r = hurried.solve(x0);
   EXPECT_EQ(r.status, SolveStatus::kMaxIter);

@@ -55,7 +55,7 @@ struct SolverOptions {
   int print_level = 0;
   // Time limit of one solve() (wall clock, all phases together), checked after every iteration;
   // reached: status max_iter.
-  double max_cpu_s = 30.0;
+  double time_limit_s = 30.0;
 };
 
 struct SolveResult {
