@@ -47,6 +47,8 @@ int bench_nlp(const Args& args) {
   const bool json = args.flag_set("json");
   const std::string low_rank = args.get_choice("low-rank", {"extended", "sherman-morrison"});
   const bool extended = low_rank == "extended";
+  const std::string hessian = args.get_choice("hessian", {"limited-memory", "exact"});
+  const bool exact = hessian == "exact";
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   std::vector<Row> rows;
   for (nlp::Variant variant : {nlp::Variant::kFull, nlp::Variant::kFixPhases, nlp::Variant::kFixFeet}) {
@@ -71,6 +73,7 @@ int bench_nlp(const Args& args) {
         timed.max_iter = 100;
         timed.two_phase = false;  // one Ipopt run of 100 iterations, with the costs if any
         timed.low_rank_extended = extended;
+        timed.exact_hessian = exact;
         nlp::Solver timer(problem, timed);
         const nlp::SolveResult& t = timer.solve(x0);
         Row row;
@@ -90,6 +93,7 @@ int bench_nlp(const Args& args) {
                                                         : again.solve_ms;
         nlp::SolverOptions whole;
         whole.low_rank_extended = extended;
+        whole.exact_hessian = exact;
         nlp::Solver solver(problem, whole);
         const nlp::SolveResult& s = solver.solve(x0);
         row.iterations = s.iterations;
@@ -113,6 +117,7 @@ int bench_nlp(const Args& args) {
     nlp::Formulation problem(spec, robot, flat);
     nlp::SolverOptions whole;
     whole.low_rank_extended = extended;
+    whole.exact_hessian = exact;
     nlp::Solver solver(problem, whole);
     Eigen::VectorXd x0(problem.num_variables());
     std::mt19937 rng(2024);
@@ -134,7 +139,7 @@ int bench_nlp(const Args& args) {
 
   if (json) {
     JsonWriter w;
-    w.begin_object().field("bench", "nlp").field("hessian", "limited-memory").field("low_rank", low_rank);
+    w.begin_object().field("bench", "nlp").field("hessian", hessian).field("low_rank", low_rank);
     w.key("rows").begin_array();
     for (const Row& r : rows) {
       w.begin_object()
@@ -165,9 +170,10 @@ int bench_nlp(const Args& args) {
     std::printf("%s\n", w.str().c_str());
     return 0;
   }
-  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS, limited-memory "
-              "Hessian, %s KKT solve); per-iteration ms over 100 iterations; solve from the "
-              "heuristic\n", low_rank.c_str());
+  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS, %s Hessian%s); "
+              "per-iteration ms over 100 iterations; solve from the heuristic\n",
+              exact ? "exact (colored finite differences of the analytic gradients)" : "limited-memory",
+              exact ? "" : (", " + low_rank + " KKT solve").c_str());
   std::printf("%-14s %-8s %-6s %5s | %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
               "variant", "env", "costs", "vars", "first ms", "mean ms", "re first", "re mean",
               "iters", "solve ms", "status");

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "stride/core/clock.hpp"
+#include "stride/nlp/fd_hessian.hpp"
 
 namespace stride::nlp {
 
@@ -117,7 +118,7 @@ class Adapter : public Ipopt::TNLP {
     n = nlp_.num_variables();
     m = nlp_.num_constraints();
     nnz_jac = nlp_.jacobian_nonzeros();
-    nnz_h = 0;
+    nnz_h = hessian_ ? hessian_->nonzeros() : 0;
     style = C_STYLE;
     return true;
   }
@@ -210,6 +211,22 @@ class Adapter : public Ipopt::TNLP {
     }
     return true;
   }
+  // SolverOptions::exact_hessian: the Lagrangian's Hessian by colored finite differences of the
+  // analytic gradient of this objective and the constraints (fd_hessian.hpp).
+  void set_hessian(FdHessian* h) { hessian_ = h; }
+  bool eval_h(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number obj_factor, Ipopt::Index,
+              const Ipopt::Number* lambda, bool, Ipopt::Index, Ipopt::Index* rows, Ipopt::Index* cols,
+              Ipopt::Number* values) override {
+    if (hessian_ == nullptr) return false;
+    if (values == nullptr) {
+      std::copy(hessian_->rows().begin(), hessian_->rows().end(), rows);
+      std::copy(hessian_->cols().begin(), hessian_->cols().end(), cols);
+      return true;
+    }
+    const FdHessian::Gradient grad = [this, n](const double* at, double* g) { eval_grad_f(n, at, true, g); };
+    hessian_->values(x, obj_factor, lambda, grad, values);
+    return true;
+  }
   bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Number,
                              Ipopt::Number, Ipopt::Number, Ipopt::Number, Ipopt::Index,
@@ -252,6 +269,7 @@ class Adapter : public Ipopt::TNLP {
   double best_cost_ = 0.0, tol_ = 1e-4;
   bool has_costs_ = nlp_.spec().costs.any();
   bool stop_when_feasible_ = false;
+  FdHessian* hessian_ = nullptr;
   double proximity_weight_ = 0.0, proximity_cost_weight_ = 0.0;
   Eigen::VectorXd x_scale_;
   double last_violation_ = 0.0, last_cost_ = 0.0;
@@ -266,6 +284,7 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
+  std::unique_ptr<FdHessian> hessian;  // exact_hessian only
   // Ipopt builds its algorithm objects (the mu strategy among them) and MUMPS's symbolic
   // factorization on OptimizeTNLP. ReOptimizeTNLP with warm_start_same_structure keeps both, so a
   // re-solve of the same problem (the pattern never changes) skips the analysis; a change of solve
@@ -299,7 +318,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   // after 30 s in total and every later solve stopped at once.
   o.SetNumericValue("max_cpu_time", 1e9);
   o.SetStringValue("jacobian_approximation", "exact");
-  o.SetStringValue("hessian_approximation", "limited-memory");
+  o.SetStringValue("hessian_approximation", options.exact_hessian ? "exact" : "limited-memory");
   o.SetStringValue("linear_solver", "mumps");
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
@@ -319,6 +338,10 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   }
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
+  if (options.exact_hessian) {
+    s.hessian = std::make_unique<FdHessian>(nlp);
+    s.adapter->set_hessian(s.hessian.get());
+  }
   s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());
 }
 

@@ -22,7 +22,10 @@ struct SolverOptions {
   int max_iter = 100;
   double constraint_tol = 1e-4;  // max violation accepted as converged
   double tol = 1e-3;             // Ipopt's overall (scaled) optimality tolerance
-  bool exact_hessian = false;    // not implemented: limited-memory (L-BFGS) only
+  // true: Ipopt's Newton steps with the Lagrangian's Hessian by colored finite differences of the
+  // analytic gradients (fd_hessian.hpp; its pattern is found when the Solver is built, about a
+  // second); false: limited-memory BFGS. The measurement that chose L-BFGS: README, Table I.
+  bool exact_hessian = false;
   // With costs: a feasibility solve, the costs from its solution, then feasibility again from
   // there (solver.cpp says why), sharing max_iter; the last phase gets polish_iterations of them.
   bool two_phase = true;

@@ -1,0 +1,98 @@
+// The finite-difference Hessian of the Lagrangian against directional differences of its
+// gradient, and a solve with it.
+#include "stride/nlp/fd_hessian.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "stride/config/board.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
+
+namespace stride::nlp {
+namespace {
+
+const RobotParams& robot() {
+  static const RobotParams p = robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
+  return p;
+}
+
+// H v from the stored lower triangle against (grad L(x + e v) - grad L(x - e v)) / 2e at random
+// points (heuristic plus noise), random multipliers and directions: every entry the pattern
+// misses, or any mis-assigned group, shows as a difference.
+void check_products(terrain::TerrainKind env) {
+  const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+  const terrain::HeightMap map(env, pallet);
+  Formulation nlp(scenario_spec(env, true), robot(), map);
+  nlp.set_task(scenario_task(env, {-1.0, 0.2, 0.1}, pallet));
+  FdHessian hessian(nlp);
+  const int n = nlp.num_variables(), m = nlp.num_constraints(), nnz = nlp.jacobian_nonzeros();
+  EXPECT_LT(hessian.groups(), n / 5);  // the coloring compresses (measured: about 100 of 848/1132)
+  std::vector<int> jr(nnz), jc(nnz);
+  std::vector<double> jv(nnz);
+  nlp.jacobian_structure(jr.data(), jc.data());
+  const double sigma = 0.7;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  const std::vector<VariableCategory>& category = nlp.variable_categories();
+  for (int trial = 0; trial < 2; ++trial) {
+    Eigen::VectorXd x(n), lambda(m), v(n);
+    nlp.heuristic(x);
+    for (int i = 0; i < n; ++i) {
+      const double s = category[i] == VariableCategory::kForce ? 20.0 : category[i] == VariableCategory::kTiming ? 0.005 : 0.03;
+      x[i] = std::clamp(x[i] + s * normal(rng), nlp.x_lower()[i], nlp.x_upper()[i]);
+      v[i] = nlp.x_lower()[i] == nlp.x_upper()[i] ? 0.0 : normal(rng);
+    }
+    for (int i = 0; i < m; ++i) lambda[i] = normal(rng);
+    auto grad_lagrangian = [&](const Eigen::VectorXd& at) {
+      Eigen::VectorXd g(n);
+      nlp.cost_gradient(at.data(), g.data());
+      g *= sigma;
+      nlp.jacobian_values(at.data(), jv.data());
+      for (int k = 0; k < nnz; ++k) g[jc[k]] += lambda[jr[k]] * jv[k];
+      return g;
+    };
+    std::vector<double> values(hessian.nonzeros());
+    hessian.values(x.data(), sigma, lambda.data(), [&](const double* at, double* g) { nlp.cost_gradient(at, g); },
+                   values.data());
+    Eigen::VectorXd hv = Eigen::VectorXd::Zero(n);
+    for (int k = 0; k < hessian.nonzeros(); ++k) {
+      const int i = hessian.rows()[k], j = hessian.cols()[k];
+      ASSERT_GE(i, j);
+      hv[i] += values[k] * v[j];
+      if (i != j) hv[j] += values[k] * v[i];
+    }
+    const double e = 1e-6;
+    const Eigen::VectorXd fd = (grad_lagrangian(x + e * v) - grad_lagrangian(x - e * v)) / (2 * e);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_NEAR(hv[i], fd[i], 1e-4 * (1.0 + fd.lpNorm<Eigen::Infinity>()))
+          << "row " << i << " (" << category_name(category[i]) << ")";
+    }
+  }
+}
+
+TEST(FdHessianTest, ProductsMatchDirectionalDifferencesFlat) { check_products(terrain::TerrainKind::kFlat); }
+
+TEST(FdHessianTest, ProductsMatchDirectionalDifferencesPallet) {
+  check_products(terrain::TerrainKind::kSinglePallet);
+}
+
+// Ipopt with the exact Hessian solves the flat feasibility problem from the heuristic.
+TEST(FdHessianTest, SolverWithTheExactHessianConverges) {
+  const terrain::HeightMap flat;
+  Formulation nlp(flat_spec(), robot(), flat);
+  nlp.set_task(scenario_task(terrain::TerrainKind::kFlat, {-1.0, 0.2, 0.1}, {}));
+  SolverOptions options;
+  options.exact_hessian = true;
+  Solver solver(nlp, options);
+  Eigen::VectorXd x0(nlp.num_variables());
+  nlp.heuristic(x0);
+  const SolveResult& r = solver.solve(x0);
+  EXPECT_EQ(r.status, SolveStatus::kConverged);
+  EXPECT_LE(r.max_violation, 1e-4);
+}
+
+}  // namespace
+}  // namespace stride::nlp
