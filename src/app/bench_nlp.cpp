@@ -85,8 +85,8 @@ int bench_nlp(const Args& args) {
         row.first_iter_ms = t.first_iter_ms;
         // Mean over iterations 2..N, so the first (with Ipopt's set-up) is reported on its own.
         row.mean_iter_ms = t.iterations > 1 ? (t.solve_ms - t.first_iter_ms) / (t.iterations - 1) : t.solve_ms;
-        // Onboard the Solver is built once: a re-solve keeps Ipopt's structures and MUMPS's
-        // symbolic analysis (see nlp/solver.cpp), so its first iteration is the one a plan pays.
+        // Onboard the Solver is built once: a re-solve keeps Ipopt's algorithm objects (MUMPS's
+        // analysis is redone, see nlp/solver.cpp), so its first iteration is the one a plan pays.
         const nlp::SolveResult& again = timer.solve(x0);
         row.resolve_first_iter_ms = again.first_iter_ms;
         row.resolve_mean_iter_ms = again.iterations > 1 ? (again.solve_ms - again.first_iter_ms) / (again.iterations - 1)

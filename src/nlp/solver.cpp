@@ -285,10 +285,12 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
   std::unique_ptr<FdHessian> hessian;  // exact_hessian only
-  // Ipopt builds its algorithm objects (the mu strategy among them) and MUMPS's symbolic
-  // factorization on OptimizeTNLP. ReOptimizeTNLP with warm_start_same_structure keeps both, so a
-  // re-solve of the same problem (the pattern never changes) skips the analysis; a change of solve
-  // kind (projection: monotone mu; otherwise adaptive) needs the rebuild.
+  // Ipopt builds its algorithm objects (the mu strategy among them) on OptimizeTNLP;
+  // ReOptimizeTNLP with warm_start_same_structure keeps them for a re-solve of the same problem
+  // (the pattern never changes); a change of solve kind (projection: monotone mu; otherwise
+  // adaptive) needs the rebuild. MUMPS's symbolic analysis is redone on every Ipopt run all the
+  // same (Ipopt 3.11 resets its linear solver's structure flag on every initialization: print
+  // level 7 shows MUMPS-1 at the start of each run).
   std::optional<bool> built_for_projection;  // empty: nothing built yet
   Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, bool projection) {
     const bool same = built_for_projection == projection;
@@ -320,6 +322,12 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetStringValue("jacobian_approximation", "exact");
   o.SetStringValue("hessian_approximation", options.exact_hessian ? "exact" : "limited-memory");
   o.SetStringValue("linear_solver", "mumps");
+  // No MC64 permutation in MUMPS's analysis (Ipopt's default 7 lets MUMPS choose; it chose 5, a
+  // weighted matching). The analysis runs at the start of every Ipopt run (see Impl::optimize), and
+  // the matching was most of it: CPU time of the analysis 25-30 -> 6-7 ms on the single pallet,
+  // the first iteration (busy machine) 88-160 -> 62-65 ms flat and 136-190 -> 85 ms on the pallets,
+  // the same iteration counts, per-iteration time the same or lower (pallets 24 -> 20-22 ms CPU).
+  o.SetIntegerValue("mumps_permuting_scaling", 0);
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
