@@ -172,6 +172,10 @@ ProblemSpec pallet_spec(terrain::TerrainKind env) {
   s.env = env;
   s.horizon = 5.5;
   s.steps = 16;
+  if (env == terrain::TerrainKind::kDoublePallet) {
+    s.walk_start = 1;
+    s.final_foothold_min_z = terrain::kDoubleSecondHeight - 0.01;
+  }
   return s;
 }
 
@@ -425,9 +429,13 @@ void Formulation::Impl::nominal_swings(
   } else {
     const double ts = move / spec.steps;
     const int order[4] = {2, 0, 3, 1};  // LH, LF, RH, RF
+    if (spec.walk_start < 0 || spec.walk_start > 3) {
+      throw std::invalid_argument("nlp: walk_start " + std::to_string(spec.walk_start) +
+                                  " is not a foot of the cycle LH, LF, RH, RF (0..3)");
+    }
     for (int k = 0; k < spec.steps; ++k) {
       const double a = spec.stand_time + k * ts;
-      swings[order[k % 4]].push_back({a, a + ts});
+      swings[order[(k + spec.walk_start) % 4]].push_back({a, a + ts});
     }
   }
 }
@@ -561,6 +569,10 @@ void Formulation::Impl::build() {
       xl[slot(id, d)] = d == 2 ? 0.0 : -robot.max_force;
       xu[slot(id, d)] = robot.max_force;
     }
+  }
+  for (int f = 0; f < kNumFeet; ++f) {
+    const int z = slot(phases[f].back().foot_node, 2);
+    if (z >= 0) xl[z] = spec.final_foothold_min_z;
   }
   for (size_t i = 0; i < time_var.size(); ++i) {
     if (time_var[i] < 0) continue;
@@ -1023,6 +1035,8 @@ std::uint64_t Formulation::layout_hash() const {
   mix_real(s.spec.dt);
   mix_real(s.spec.stand_time);
   mix_real(s.spec.timing_window);
+  // Mixed only when not the default, so that the hashes of weights trained before it stay valid.
+  if (s.spec.walk_start != 0) mix(1000 + s.spec.walk_start);
   mix(s.n);
   mix(s.m);
   for (int v = 0; v < s.n; ++v) {

@@ -261,14 +261,19 @@ TEST(SolverTest, SinglePalletClimbEndsOnTopAndCostsSmoothIt) {
               plain_force, smooth_force);
 }
 
-// The double pallet ends on the boxes, off the edges. Not all four feet end on the second box: the
-// kinematic box lets the left hind foot stay on the first step (0.13 m before the second edge), and
-// nothing in the formulation prefers the top; that needs a goal-stance constraint (see the issue).
-TEST(SolverTest, DoublePalletEndsOnTheBoxesOffTheEdges) {
-  const PlanFigures p = solve_pallet(terrain::TerrainKind::kDoublePallet, true, 100);
-  EXPECT_LE(p.max_violation, 1e-4);
-  EXPECT_TRUE(p.feet_on_pallet);
-  EXPECT_GE(p.min_stance_edge_distance, 0.03);
+// The double pallet walk ends with all four feet on the second box, off the edges, from starts
+// across the task space: the walk starts with LF so that the hind feet step last, and the last
+// footholds are bounded to the top box's height (pallet_spec). Before, with LH first, the left
+// hind foot stayed on the first step (0.13 m before the second edge) on every start tried.
+TEST(SolverTest, DoublePalletEndsWithAllFeetOnTheSecondBox) {
+  const Eigen::Vector3d starts[] = {{-1.0, 0.3, 0.2}, {-0.7, -0.4, 0.3}, {-1.3, 0.5, -0.2}, {-1.5, -0.7, 0.5}};
+  for (const Eigen::Vector3d& start : starts) {
+    const PlanFigures p = solve_pallet(terrain::TerrainKind::kDoublePallet, true, 100, start);
+    EXPECT_LE(p.max_violation, 1e-4) << start.transpose();
+    EXPECT_TRUE(p.feet_on_pallet) << start.transpose();
+    EXPECT_TRUE(p.feet_on_top) << start.transpose();
+    EXPECT_GE(p.min_stance_edge_distance, 0.03) << start.transpose();
+  }
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <limits>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -98,6 +99,14 @@ struct ProblemSpec {
   // the nominal stance): with +-0.12 the plan raised the CoM until stance legs 0.2 m off the hip
   // had to be longer than 0.57 m. The pallet walks keep the robot's box (they step up and down).
   double box_half_z_max = 0.0;
+  // The walk's footfall cycle is LH, LF, RH, RF; walk_start = k starts it at the k-th of them.
+  // pallet_spec(double pallet): 1 (LF first), so that the hind feet step last (RH third from the
+  // end, LH last) and reach the top box with the CoM near the goal. Starting with LH, its last step
+  // ended 1.2 s before the horizon, with the CoM still 0.4 m behind the goal, out of reach of it.
+  int walk_start = 0;
+  // Every foot's last foothold at least this high (pallet_spec: the top box's height minus 1 cm,
+  // so that all four feet end on top); -inf: no bound.
+  double final_foothold_min_z = -std::numeric_limits<double>::infinity();
 };
 
 // The flat-ground trot (14 steps, 3.5 s) and the pallet walk (16 steps, 5.5 s) of the paper.
