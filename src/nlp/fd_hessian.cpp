@@ -21,11 +21,12 @@ FdHessian::FdHessian(Formulation& nlp, int sample_points, unsigned seed)
   jac_cols_.resize(nnz);
   jac_values_.resize(nnz);
   nlp.jacobian_structure(jac_rows_.data(), jac_cols_.data());
-  grad_.resize(n_);
   step_.resize(n_);
   x_work_.resize(n_);
-  g0_.resize(n_);
-  g1_.resize(n_);
+  obj0_.resize(n_);
+  obj1_.resize(n_);
+  con0_.resize(n_);
+  con1_.resize(n_);
   diff_.resize(n_);
 
   // Pattern: every (i, j) whose gradient entry i moves when x_j does, at a few noisy points with
@@ -54,14 +55,18 @@ FdHessian::FdHessian(Formulation& nlp, int sample_points, unsigned seed)
       x[i] = std::clamp(x[i] + scale * normal(rng), xl[i], xu[i]);
     }
     for (int i = 0; i < m_; ++i) lambda[i] = normal(rng);
-    lagrangian_gradient(x.data(), 1.0, lambda.data(), cost_gradient, g0_.data());
+    gradients(x.data(), lambda.data(), cost_gradient, obj0_.data(), con0_.data());
     for (int j = 0; j < n_; ++j) {
       std::copy_n(x.data(), n_, x_work_.data());
       const double h = step_for(x[j]);
       x_work_[j] += h;
-      lagrangian_gradient(x_work_.data(), 1.0, lambda.data(), cost_gradient, g1_.data());
+      gradients(x_work_.data(), lambda.data(), cost_gradient, obj1_.data(), con1_.data());
+      // The costs' and the constraints' parts apart: the costs' entries (e.g. force with force)
+      // are many orders below the multipliers times the constraints' and would drown in them.
       for (int i = 0; i < n_; ++i) {
-        if (std::abs(g1_[i] - g0_[i]) / h > 1e-6 * (1.0 + std::abs(g0_[i]))) {
+        const bool cost_moves = std::abs(obj1_[i] - obj0_[i]) / h > 1e-9 * std::abs(obj0_[i]) + 1e-12;
+        const bool rows_move = std::abs(con1_[i] - con0_[i]) / h > 1e-6 * (1.0 + std::abs(con0_[i]));
+        if (cost_moves || rows_move) {
           pattern[i].insert(j);
           pattern[j].insert(i);
         }
@@ -122,28 +127,26 @@ FdHessian::FdHessian(Formulation& nlp, int sample_points, unsigned seed)
   for (size_t e = 0; e < rows_.size(); ++e) group_entries_[group_[source_col_[e]]].push_back(static_cast<int>(e));
 }
 
-void FdHessian::lagrangian_gradient(const double* x, double obj_factor, const double* lambda,
-                                    const Gradient& grad, double* out) {
-  if (obj_factor != 0.0) {
-    grad(x, grad_.data());
-    for (int i = 0; i < n_; ++i) out[i] = obj_factor * grad_[i];
-  } else {
-    std::fill(out, out + n_, 0.0);
-  }
+void FdHessian::gradients(const double* x, const double* lambda, const Gradient& grad, double* objective,
+                          double* rows) {
+  grad(x, objective);
+  std::fill(rows, rows + n_, 0.0);
   nlp_.jacobian_values(x, jac_values_.data());
-  for (size_t k = 0; k < jac_values_.size(); ++k) out[jac_cols_[k]] += lambda[jac_rows_[k]] * jac_values_[k];
+  for (size_t k = 0; k < jac_values_.size(); ++k) rows[jac_cols_[k]] += lambda[jac_rows_[k]] * jac_values_[k];
 }
 
 void FdHessian::values(const double* x, double obj_factor, const double* lambda, const Gradient& grad,
                        double* values) {
-  lagrangian_gradient(x, obj_factor, lambda, grad, g0_.data());
+  gradients(x, lambda, grad, obj0_.data(), con0_.data());
   for (int j = 0; j < n_; ++j) step_[j] = step_for(x[j]);
-  // One difference per group; each entry reads the group of its source column.
+  // One difference per group; each entry reads the group of its source column. The objective's
+  // and the constraints' differences are taken apart and then summed, so each is rounded at its
+  // own scale.
   for (int c = 0; c < num_groups_; ++c) {
     std::copy_n(x, n_, x_work_.data());
     for (int j : members_[c]) x_work_[j] += step_[j];
-    lagrangian_gradient(x_work_.data(), obj_factor, lambda, grad, g1_.data());
-    for (int i = 0; i < n_; ++i) diff_[i] = g1_[i] - g0_[i];
+    gradients(x_work_.data(), lambda, grad, obj1_.data(), con1_.data());
+    for (int i = 0; i < n_; ++i) diff_[i] = obj_factor * (obj1_[i] - obj0_[i]) + (con1_[i] - con0_[i]);
     for (int e : group_entries_[c]) values[e] = diff_[source_row_[e]] / step_[source_col_[e]];
   }
 }

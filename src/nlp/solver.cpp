@@ -361,7 +361,9 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   Ipopt::OptionsList& o = *s.app->Options();
   const bool costs = s.nlp.spec().costs.any();
   const bool project = s.options.project_only;
-  const bool two_phase = costs && s.options.two_phase && !project;
+  // The phases are for L-BFGS (its iterates drift off the constraints with costs); with the exact
+  // Hessian one costed run converges (flat: 40-55 iterations, README).
+  const bool two_phase = costs && s.options.two_phase && !project && !s.options.exact_hessian;
   a.x0() = x0;
   a.set_stop_when_feasible(project);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and

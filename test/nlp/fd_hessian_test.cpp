@@ -22,7 +22,9 @@ const RobotParams& robot() {
 // H v from the stored lower triangle against (grad L(x + e v) - grad L(x - e v)) / 2e at random
 // points (heuristic plus noise), random multipliers and directions: every entry the pattern
 // misses, or any mis-assigned group, shows as a difference.
-void check_products(terrain::TerrainKind env) {
+// lambda_scale 0 checks the costs' part alone (entries many orders below the constraints',
+// row by row); 1 the whole Lagrangian (against the largest row).
+void check_products(terrain::TerrainKind env, double lambda_scale) {
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   const terrain::HeightMap map(env, pallet);
   Formulation nlp(scenario_spec(env, true), robot(), map);
@@ -41,11 +43,15 @@ void check_products(terrain::TerrainKind env) {
     Eigen::VectorXd x(n), lambda(m), v(n);
     nlp.heuristic(x);
     for (int i = 0; i < n; ++i) {
-      const double s = category[i] == VariableCategory::kForce ? 20.0 : category[i] == VariableCategory::kTiming ? 0.005 : 0.03;
-      x[i] = std::clamp(x[i] + s * normal(rng), nlp.x_lower()[i], nlp.x_upper()[i]);
+      if (category[i] == VariableCategory::kTiming) {  // anywhere in its window
+        x[i] = nlp.x_lower()[i] + std::uniform_real_distribution<double>(0.05, 0.95)(rng) * (nlp.x_upper()[i] - nlp.x_lower()[i]);
+      } else {
+        const double s = category[i] == VariableCategory::kForce ? 20.0 : 0.03;
+        x[i] = std::clamp(x[i] + s * normal(rng), nlp.x_lower()[i], nlp.x_upper()[i]);
+      }
       v[i] = nlp.x_lower()[i] == nlp.x_upper()[i] ? 0.0 : normal(rng);
     }
-    for (int i = 0; i < m; ++i) lambda[i] = normal(rng);
+    for (int i = 0; i < m; ++i) lambda[i] = lambda_scale * normal(rng);
     auto grad_lagrangian = [&](const Eigen::VectorXd& at) {
       Eigen::VectorXd g(n);
       nlp.cost_gradient(at.data(), g.data());
@@ -66,17 +72,23 @@ void check_products(terrain::TerrainKind env) {
     }
     const double e = 1e-6;
     const Eigen::VectorXd fd = (grad_lagrangian(x + e * v) - grad_lagrangian(x - e * v)) / (2 * e);
+    const double scale = fd.lpNorm<Eigen::Infinity>();
     for (int i = 0; i < n; ++i) {
-      EXPECT_NEAR(hv[i], fd[i], 1e-4 * (1.0 + fd.lpNorm<Eigen::Infinity>()))
-          << "row " << i << " (" << category_name(category[i]) << ")";
+      const double tol = lambda_scale > 0 ? 1e-4 * (1.0 + scale) : 1e-4 * std::abs(fd[i]) + 1e-7 * scale;
+      EXPECT_NEAR(hv[i], fd[i], tol) << "row " << i << " (" << category_name(category[i]) << ")";
     }
   }
 }
 
-TEST(FdHessianTest, ProductsMatchDirectionalDifferencesFlat) { check_products(terrain::TerrainKind::kFlat); }
+TEST(FdHessianTest, ProductsMatchDirectionalDifferencesFlat) { check_products(terrain::TerrainKind::kFlat, 1.0); }
 
 TEST(FdHessianTest, ProductsMatchDirectionalDifferencesPallet) {
-  check_products(terrain::TerrainKind::kSinglePallet);
+  check_products(terrain::TerrainKind::kSinglePallet, 1.0);
+}
+
+TEST(FdHessianTest, CostPartMatchesRowByRow) {
+  check_products(terrain::TerrainKind::kFlat, 0.0);
+  check_products(terrain::TerrainKind::kSinglePallet, 0.0);
 }
 
 // Ipopt with the exact Hessian solves the flat feasibility problem from the heuristic.

@@ -4,11 +4,14 @@
 //
 // The pattern is found once, at construction, by differencing every column at sample points (the
 // heuristic guess with noise, switch times at the low and the high end of their windows and at
-// random, random multipliers): n gradients per point, about 2 s in all. The switch times' rows
-// are dense (a switch time moves every polynomial of its phase), so each switch time is a group of
-// its own and its entries are read from its own column; every other entry from its column's group.
-// Measured (this machine): flat trot 848 variables, 8309 entries in the lower triangle, 94 groups;
-// single pallet walk 1132 variables, 12291 entries, 98 groups.
+// random, random multipliers): n gradients per point, 1-2 s in all (busy machine). The costs' part
+// and the constraints' part are differenced apart, in the pattern and in the values: the costs'
+// entries (force with force, say) are orders of magnitude below the multipliers times the rows'.
+// The switch times' rows are dense (a switch time moves every polynomial of its phase), so each
+// switch time is a group of its own and its entries are read from its own column; every other
+// entry from its column's group. Measured: flat trot 848 variables, 9378 entries in the lower
+// triangle (J^T J would have 71286), 106 groups; single pallet walk 1132 variables, 14441
+// entries, 118 groups; phase durations fixed: 54 and 68 groups.
 #pragma once
 
 #include <functional>
@@ -36,13 +39,14 @@ class FdHessian {
               double* values);
 
  private:
-  void lagrangian_gradient(const double* x, double obj_factor, const double* lambda,
-                           const Gradient& grad, double* out);
+  // The objective's gradient and J^T lambda at x, apart.
+  void gradients(const double* x, const double* lambda, const Gradient& grad, double* objective,
+                 double* rows);
 
   Formulation& nlp_;
   int n_ = 0, m_ = 0;
   std::vector<int> jac_rows_, jac_cols_;
-  std::vector<double> jac_values_, grad_;
+  std::vector<double> jac_values_;
   std::vector<int> rows_, cols_;        // lower-triangle entries (row >= col)
   std::vector<int> source_col_;         // per entry: the column whose difference holds it
   std::vector<int> source_row_;         // per entry: the row read in that difference
@@ -50,7 +54,7 @@ class FdHessian {
   std::vector<std::vector<int>> members_;        // per group: its variables
   std::vector<std::vector<int>> group_entries_;  // per group: the entries read from it
   int num_groups_ = 0;
-  std::vector<double> step_, x_work_, g0_, g1_, diff_;
+  std::vector<double> step_, x_work_, obj0_, obj1_, con0_, con1_, diff_;
 };
 
 }  // namespace stride::nlp

@@ -23,11 +23,12 @@ struct SolverOptions {
   double constraint_tol = 1e-4;  // max violation accepted as converged
   double tol = 1e-3;             // Ipopt's overall (scaled) optimality tolerance
   // true: Ipopt's Newton steps with the Lagrangian's Hessian by colored finite differences of the
-  // analytic gradients (fd_hessian.hpp; its pattern is found when the Solver is built, about a
-  // second); false: limited-memory BFGS. The measurement that chose L-BFGS: README, Table I.
+  // analytic gradients (fd_hessian.hpp; its pattern is found when the Solver is built, 1-2 s);
+  // false: limited-memory BFGS. The measurements of both: README, the `--hessian` paragraph.
   bool exact_hessian = false;
   // With costs: a feasibility solve, the costs from its solution, then feasibility again from
   // there (solver.cpp says why), sharing max_iter; the last phase gets polish_iterations of them.
+  // Ignored with exact_hessian (one costed run).
   bool two_phase = true;
   int polish_iterations = 15;
   // Stop at the first iterate feasible to constraint_tol, with the costs off: the projection of a
