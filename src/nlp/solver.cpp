@@ -322,12 +322,6 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetStringValue("jacobian_approximation", "exact");
   o.SetStringValue("hessian_approximation", options.exact_hessian ? "exact" : "limited-memory");
   o.SetStringValue("linear_solver", "mumps");
-  // No MC64 permutation in MUMPS's analysis (Ipopt's default 7 lets MUMPS choose; it chose 5, a
-  // weighted matching). The analysis runs at the start of every Ipopt run (see Impl::optimize), and
-  // the matching was most of it: CPU time of the analysis 25-30 -> 6-7 ms on the single pallet,
-  // the first iteration (busy machine) 88-160 -> 62-65 ms flat and 136-190 -> 85 ms on the pallets,
-  // the same iteration counts, per-iteration time the same or lower (pallets 24 -> 20-22 ms CPU).
-  o.SetIntegerValue("mumps_permuting_scaling", 0);
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
@@ -371,6 +365,14 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
   // small pushes, or a smaller mu_init, took more).
   o.SetStringValue("mu_strategy", project ? "monotone" : "adaptive");
+  // Projections: no MC64 permutation in MUMPS's analysis (Ipopt's default 7 lets MUMPS choose; it
+  // chose 5, a weighted matching). The analysis runs at the start of every Ipopt run (see
+  // Impl::optimize) and the matching was most of it: CPU time 25-30 -> 6-7 ms on the single
+  // pallet, the same iteration counts; a projection takes 5-10 iterations, so this is a fifth of
+  // a learned plan. The costed solve keeps the default: its plans come out of an iteration budget,
+  // so they move with rounding, and with the matching off the flat -1.5,0,0 plan tripped LF_KFE's
+  // velocity limit when walked (run_test TracksAnOptimizedFlatGroundTrotToTheGoal).
+  o.SetIntegerValue("mumps_permuting_scaling", project ? 0 : 7);
   o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
   for (const char* name : {"bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac"}) {
     o.SetNumericValue(name, project ? 1e-6 : 1e-2);
