@@ -262,9 +262,11 @@ TEST(SolverTest, SinglePalletClimbEndsOnTopAndCostsSmoothIt) {
 }
 
 // The double pallet walk ends with all four feet on the second box, off the edges, from starts
-// across the task space: the walk starts with LF so that the hind feet step last, and the last
-// footholds are bounded to the top box's height (pallet_spec). Before, with LH first, the left
-// hind foot stayed on the first step (0.13 m before the second edge) on every start tried.
+// across the task space. The bound on the last footholds (pallet_spec) is what puts them there,
+// so this checks that the bounded problem is solved; the walk's rotation (LF first, the hind feet
+// step last) is what makes it solvable: with LH first the bounded problem did not reach
+// feasibility from the heuristic in 100 iterations (measured when the bound was introduced), and
+// without the bound the left hind foot stayed on the first step, 0.13 m before the second edge.
 TEST(SolverTest, DoublePalletEndsWithAllFeetOnTheSecondBox) {
   const Eigen::Vector3d starts[] = {{-1.0, 0.3, 0.2}, {-0.7, -0.4, 0.3}, {-1.3, 0.5, -0.2}, {-1.5, -0.7, 0.5}};
   for (const Eigen::Vector3d& start : starts) {

@@ -105,7 +105,8 @@ struct ProblemSpec {
   // ended 1.2 s before the horizon, with the CoM still 0.4 m behind the goal, out of reach of it.
   int walk_start = 0;
   // Every foot's last foothold at least this high (pallet_spec: the top box's height minus 1 cm,
-  // so that all four feet end on top); -inf: no bound.
+  // so that all four feet end on top); -inf: no bound. A bound on variables: kFixFeet has no
+  // foothold variables and keeps the heuristic's footholds (nominal stance under the goal, on top).
   double final_foothold_min_z = -std::numeric_limits<double>::infinity();
 };
 
