@@ -338,6 +338,15 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
                                   ? std::string()
                                   : " (check the options file " + options.ipopt_options_file + ")"));
   }
+  // An options file may set hessian_approximation; it must agree with exact_hessian (the Hessian
+  // is only built for it, and without it eval_h has nothing to give).
+  std::string hessian;
+  o.GetStringValue("hessian_approximation", hessian, "");
+  if ((hessian == "exact") != options.exact_hessian) {
+    throw std::invalid_argument("nlp: the Ipopt options file " + options.ipopt_options_file +
+                                " sets hessian_approximation " + hessian +
+                                "; choose the Hessian with --hessian (limited-memory or exact) instead");
+  }
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
   if (options.exact_hessian) {

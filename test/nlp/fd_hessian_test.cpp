@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
 #include <random>
 
 #include "stride/config/board.hpp"
@@ -104,6 +105,22 @@ TEST(FdHessianTest, SolverWithTheExactHessianConverges) {
   const SolveResult& r = solver.solve(x0);
   EXPECT_EQ(r.status, SolveStatus::kConverged);
   EXPECT_LE(r.max_violation, 1e-4);
+}
+
+// An options file that picks the Hessian behind exact_hessian's back is refused, naming the file.
+TEST(FdHessianTest, OptionsFileCannotSwitchTheHessian) {
+  const terrain::HeightMap flat;
+  Formulation nlp(flat_spec(), robot(), flat);
+  const std::string file = ::testing::TempDir() + "stride_hessian.opt";
+  std::ofstream(file) << "hessian_approximation exact\n";
+  SolverOptions options;
+  options.ipopt_options_file = file;
+  try {
+    Solver solver(nlp, options);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
