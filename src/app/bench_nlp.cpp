@@ -49,6 +49,7 @@ int bench_nlp(const Args& args) {
   const bool extended = low_rank == "extended";
   const std::string hessian = args.get_choice("hessian", {"limited-memory", "exact"});
   const bool exact = hessian == "exact";
+  const std::string options_file = args.has("ipopt-options") ? args.get("ipopt-options") : "";
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   std::vector<Row> rows;
   for (nlp::Variant variant : {nlp::Variant::kFull, nlp::Variant::kFixPhases, nlp::Variant::kFixFeet}) {
@@ -74,6 +75,7 @@ int bench_nlp(const Args& args) {
         timed.two_phase = false;  // one Ipopt run of 100 iterations, with the costs if any
         timed.low_rank_extended = extended;
         timed.exact_hessian = exact;
+        timed.ipopt_options_file = options_file;
         nlp::Solver timer(problem, timed);
         const nlp::SolveResult& t = timer.solve(x0);
         Row row;
@@ -94,6 +96,7 @@ int bench_nlp(const Args& args) {
         nlp::SolverOptions whole;
         whole.low_rank_extended = extended;
         whole.exact_hessian = exact;
+        whole.ipopt_options_file = options_file;
         nlp::Solver solver(problem, whole);
         const nlp::SolveResult& s = solver.solve(x0);
         row.iterations = s.iterations;
@@ -118,6 +121,7 @@ int bench_nlp(const Args& args) {
     nlp::SolverOptions whole;
     whole.low_rank_extended = extended;
     whole.exact_hessian = exact;
+    whole.ipopt_options_file = options_file;
     nlp::Solver solver(problem, whole);
     Eigen::VectorXd x0(problem.num_variables());
     std::mt19937 rng(2024);

@@ -347,6 +347,7 @@ int verb_bench(int argc, char** argv) {
       .option("tasks", "N", "nlp: sampled flat-ground tasks for the convergence rate", "50")
       .option("low-rank", "SOLVER", "nlp: Ipopt's L-BFGS KKT solve, extended or sherman-morrison", "extended")
       .option("hessian", "KIND", "nlp: limited-memory (L-BFGS) or exact (finite differences of the analytic gradients)", "limited-memory")
+      .option("ipopt-options", "FILE", "nlp: an Ipopt options file read after stride's settings (none by default)")
       .flag("json", "print the figures as JSON");
   int code = 0;
   if (!args.parse(argc, argv, 2, code)) return code;

@@ -331,7 +331,9 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
       throw std::invalid_argument("nlp: cannot read the Ipopt options file " + options.ipopt_options_file);
     }
   }
-  // Initialize("") reads no file (Initialize() would read ./ipopt.opt).
+  // Initialize("") reads no file (Initialize() would read ./ipopt.opt). What a file sets cannot be
+  // overwritten later (Ipopt reads it without clobbering), so it also overrides the settings
+  // solve() makes per kind of solve (test OptionsFileOverridesThePerSolveSettings).
   if (s.app->Initialize(options.ipopt_options_file) != Ipopt::Solve_Succeeded) {
     throw std::runtime_error("nlp: Ipopt failed to initialize" +
                              (options.ipopt_options_file.empty()
@@ -370,9 +372,15 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   a.x0() = x0;
   a.set_stop_when_feasible(project);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
-  // small bound pushes keep Ipopt from first moving it into the interior (measured on four
+  // small variable-bound pushes keep Ipopt from first moving it into the interior (measured on four
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
-  // small pushes, or a smaller mu_init, took more).
+  // small pushes, or a smaller mu_init, took more). The inequality slacks start 3e-2 (scaled
+  // units) inside instead: with 1e-6 the first steps were cut to a fraction by the
+  // fraction-to-boundary rule (alpha_pr 0.1..0.5) where the guess's dynamics repair pushed a slack
+  // onto its bound. Measured on 200 held-out tasks each (shipped nets, seed 1001), converged
+  // within 5 iterations: single pallet 19.5 -> 40.5 %, double 5.5 -> 13 %, flat 40 -> 49 %, the
+  // same outliers; 1e-2 and 5e-2 gave less (31 %, 31 % single), 1e-1 none, and pushing the
+  // variable bounds as well changed nothing.
   o.SetStringValue("mu_strategy", project ? "monotone" : "adaptive");
   // Projections: no MC64 permutation in MUMPS's analysis (Ipopt's default 7 lets MUMPS choose; it
   // chose 5, a weighted matching). The analysis runs at the start of every Ipopt run (see
@@ -383,9 +391,8 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // velocity limit when walked (run_test TracksAnOptimizedFlatGroundTrotToTheGoal).
   o.SetIntegerValue("mumps_permuting_scaling", project ? 0 : 7);
   o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
-  for (const char* name : {"bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac"}) {
-    o.SetNumericValue(name, project ? 1e-6 : 1e-2);
-  }
+  for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
+  for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);
   a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);
   a.start_clock();
   Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);

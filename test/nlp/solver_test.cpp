@@ -77,6 +77,36 @@ TEST(SolverTest, ReadsOnlyTheNamedIpoptOptionsFile) {
   EXPECT_LE(named_iterations, 2);
 }
 
+// The options file also wins over the settings solve() makes for each kind of solve (a
+// projection's barrier and slack pushes: Ipopt keeps what a file set), so it can override them: a projection with the file
+// setting the slack pushes back to 1e-6 takes another path than one with stride's 3e-2.
+TEST(SolverTest, OptionsFileOverridesThePerSolveSettings) {
+  const terrain::HeightMap flat;
+  Formulation nlp(flat_spec(), robot(), flat);
+  Task task;
+  task.start = Eigen::Vector3d(-1.0, 0.2, 0.1);
+  nlp.set_task(task);
+  Eigen::VectorXd x0(nlp.num_variables());
+  nlp.heuristic(x0);
+  const std::filesystem::path file =
+      std::filesystem::temp_directory_path() / "stride_ipopt_per_solve_test.opt";
+  SolverOptions options;
+  options.project_only = true;
+  options.max_iter = 3;
+  Solver plain(nlp, options);
+  const Eigen::VectorXd x_plain = plain.solve(x0).x;
+  std::ofstream(file) << "slack_bound_push 3e-2\nslack_bound_frac 3e-2\n";
+  options.ipopt_options_file = file.string();
+  Solver same(nlp, options);
+  const Eigen::VectorXd x_same = same.solve(x0).x;
+  std::ofstream(file) << "slack_bound_push 1e-6\nslack_bound_frac 1e-6\n";
+  Solver other(nlp, options);
+  const Eigen::VectorXd x_other = other.solve(x0).x;
+  std::filesystem::remove(file);
+  EXPECT_LE((x_same - x_plain).lpNorm<Eigen::Infinity>(), 1e-12);  // the file repeats stride's values
+  EXPECT_GT((x_other - x_plain).lpNorm<Eigen::Infinity>(), 1e-6);
+}
+
 // A Solver re-used for another task (Ipopt re-optimizes with its structures kept) plans exactly
 // what a fresh one plans: nothing of the previous solve (quasi-Newton pairs, multipliers,
 // MUMPS's pivots) carries over.
