@@ -104,7 +104,7 @@ int verb_plan(int argc, char** argv) {
       .flag("refine", "learned: run the costed solve from the guess (default: only project it onto the constraints)")
       .option("iters", "N", "Ipopt iteration limit", "100")
       .option("proximity", "W", "learned: weight of the distance to the guess in the projection", "10")
-      .option("projection-cost", "W", "learned: weight of the costs in the projection", "0.3")
+      .option("projection-cost", "W", "learned: weight of the costs in the projection", "0.1")
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
       .option("hessian", "KIND", "limited-memory (L-BFGS) or exact (colored finite differences of the analytic gradients; slower, see README)", "limited-memory")

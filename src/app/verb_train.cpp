@@ -858,7 +858,7 @@ int train_eval(int argc, char** argv) {
       .option("threshold", "COST", "filter threshold (default: weights/<name>.bin.txt)")
       .option("learned-mode", "MODE", "project or full", "project")
       .option("proximity", "W", "learned, project: weight of the distance to the guess", "10")
-      .option("projection-cost", "W", "learned, project: weight of the costs beside the distance", "0.3")
+      .option("projection-cost", "W", "learned, project: weight of the costs beside the distance", "0.1")
       .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
       .option("pallet", "X,Y,YAW", "pallet pose (the learned guesses are moved to it)", "0,0,0")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
