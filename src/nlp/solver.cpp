@@ -391,6 +391,11 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // velocity limit when walked (run_test TracksAnOptimizedFlatGroundTrotToTheGoal).
   o.SetIntegerValue("mumps_permuting_scaling", project ? 0 : 7);
   o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
+  // Projections start with zero constraint multipliers instead of Ipopt's least-squares estimate
+  // (one more factorization before the first iteration): on 200 held-out tasks each the same
+  // iteration counts (within 5: single 74.5 -> 75 %, double 44 -> 43.5 %, flat 77 %), median
+  // plan 80 -> 70 ms single, 89 -> 79 double, 54 -> 47 flat (the other core busy).
+  o.SetNumericValue("constr_mult_init_max", project ? 0.0 : 1e3);
   for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
   for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);
   a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);
