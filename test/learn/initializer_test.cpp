@@ -14,6 +14,7 @@
 #include "stride/learn/dataset.hpp"
 #include "stride/learn/embedded_weights.hpp"
 #include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
 
 namespace stride::learn {
 namespace {
@@ -114,6 +115,38 @@ TEST(ShippedWeightsTest, MatchTheNlpAndStartCloserToFeasibilityThanTheHeuristic)
     std::sort(learned.begin(), learned.end());
     EXPECT_LT(learned[kTasks / 2], heuristic[kTasks / 2]) << terrain::terrain_name(env);
     EXPECT_GE(lower, 2 * kTasks / 3) << terrain::terrain_name(env);
+  }
+}
+
+// What the initializer is for: the projection of a shipped net's guess (stride plan --init
+// learned) converges in a few iterations on held-out tasks, every one of them. The held-out
+// evaluation (stride train eval, 200 tasks) has the full statistics; this guards the settings
+// that got them (solver.cpp: the slack push, the costs' weight): with the earlier ones (slacks
+// 1e-6 inside, costs 0.3) the double pallet's median on these tasks was 7 and this failed.
+TEST(ShippedWeightsTest, ProjectionsOfTheGuessConvergeInAFewIterations) {
+  for (auto env : {terrain::TerrainKind::kFlat, terrain::TerrainKind::kSinglePallet, terrain::TerrainKind::kDoublePallet}) {
+    const terrain::HeightMap map(env, kCanonicalPallet);
+    nlp::Formulation f(nlp::scenario_spec(env, true), robot(), map);
+    const LearnedInitializer init = LearnedInitializer::embedded(f);
+    nlp::SolverOptions options;
+    options.project_only = true;
+    nlp::Solver solver(f, options);
+    Eigen::VectorXd x(f.num_variables());
+    std::vector<int> iterations;
+    constexpr int kTasks = 9;
+    for (int i = 0; i < kTasks; ++i) {
+      const Eigen::Vector3d task = sample_task(env, 424242, i);
+      f.set_task(nlp::scenario_task(env, task, kCanonicalPallet));
+      init.guess(task, kCanonicalPallet, x);
+      const nlp::SolveResult& r = solver.solve(x);
+      EXPECT_EQ(r.status, nlp::SolveStatus::kConverged) << terrain::terrain_name(env) << " task " << i;
+      EXPECT_LE(r.max_violation, 1e-4) << terrain::terrain_name(env) << " task " << i;
+      iterations.push_back(r.iterations);
+      std::printf("%s task %d: projection converged after %d iterations (cost %.3g)\n",
+                  std::string(terrain::terrain_name(env)).c_str(), i, r.iterations, r.cost);
+    }
+    std::sort(iterations.begin(), iterations.end());
+    EXPECT_LE(iterations[kTasks / 2], 6) << terrain::terrain_name(env);
   }
 }
 
