@@ -104,7 +104,7 @@ int verb_plan(int argc, char** argv) {
       .flag("refine", "learned: run the costed solve from the guess (default: only project it onto the constraints)")
       .option("iters", "N", "Ipopt iteration limit", "100")
       .option("proximity", "W", "learned: weight of the distance to the guess in the projection", "10")
-      .option("projection-cost", "W", "learned: weight of the costs in the projection", "0.1")
+      .option("projection-cost", "W", "learned: weight of the costs in the projection (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
       .option("hessian", "KIND", "limited-memory (L-BFGS) or exact (colored finite differences of the analytic gradients; slower, see README)", "limited-memory")
@@ -156,7 +156,8 @@ int verb_plan(int argc, char** argv) {
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
   options.project_only = learned && !args.flag_set("refine");
   options.proximity_weight = args.get_double("proximity", 0.0, 1e6);
-  options.projection_cost_weight = args.get_double("projection-cost", 0.0, 1e6);
+  options.projection_cost_weight = args.has("projection-cost") ? args.get_double("projection-cost", 0.0, 1e6)
+                                                               : nlp::projection_cost_weight(spec.env);
   nlp::Solver solver(problem, options);
   Eigen::VectorXd x0(problem.num_variables());
   double init_ms = 0.0, init_violation = 0.0;

@@ -858,7 +858,7 @@ int train_eval(int argc, char** argv) {
       .option("threshold", "COST", "filter threshold (default: weights/<name>.bin.txt)")
       .option("learned-mode", "MODE", "project or full", "project")
       .option("proximity", "W", "learned, project: weight of the distance to the guess", "10")
-      .option("projection-cost", "W", "learned, project: weight of the costs beside the distance", "0.1")
+      .option("projection-cost", "W", "learned, project: weight of the costs beside the distance (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
       .option("pallet", "X,Y,YAW", "pallet pose (the learned guesses are moved to it)", "0,0,0")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
@@ -928,7 +928,8 @@ int train_eval(int argc, char** argv) {
     g.project = e.name == "heuristic_project" || (!e.weights.empty() && lmode == "project");
     g.pallet = pallet;
     g.proximity = args.get_double("proximity", 0.0, 1e6);
-    g.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
+    g.projection_cost = args.has("projection-cost") ? args.get_double("projection-cost", 0.0, 1e6)
+                                                    : nlp::projection_cost_weight(env);
     g.out = out + "/" + e.name;
     g.label = env_name + " eval " + e.name;
     run_gen(g);

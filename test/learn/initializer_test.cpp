@@ -130,6 +130,7 @@ TEST(ShippedWeightsTest, ProjectionsOfTheGuessConvergeInAFewIterations) {
     const LearnedInitializer init = LearnedInitializer::embedded(f);
     nlp::SolverOptions options;
     options.project_only = true;
+    options.projection_cost_weight = nlp::projection_cost_weight(env);
     nlp::Solver solver(f, options);
     Eigen::VectorXd x(f.num_variables());
     std::vector<int> iterations;

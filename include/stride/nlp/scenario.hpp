@@ -26,6 +26,16 @@ Task scenario_task(terrain::TerrainKind env, const Eigen::Vector3d& xyyaw,
 // the default costs (no edge cost on flat ground, which has no edges) or none.
 ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs);
 
+// The weight of the costs beside the distance when a learned guess for env is projected
+// (SolverOptions::projection_cost_weight; stride plan, run and train eval take it): 0.03 on flat
+// ground and the double pallet, 0.1 on the single pallet. Less weight, fewer iterations and
+// slightly higher costs. Measured on 200 held-out tasks each (shipped nets, seed 1001), converged
+// within 5 iterations / median cost / outliers at 0.1 and 0.03: flat 77 / 12.15 / 0 % and 83 /
+// 12.21 / 0 %; double pallet 46 / 8.59 / 0 % and 62 / 9.01 / 0 %; single pallet 75 / 6.88 /
+// 4.5 % and 79 % with 6.5 % outliers, so the single pallet keeps 0.1 (its plans' costs sit
+// close to its filter threshold).
+double projection_cost_weight(terrain::TerrainKind env);
+
 // The goal's position along the pallet's x, in the pallet frame.
 double pallet_goal_u(terrain::TerrainKind env);
 

@@ -48,8 +48,9 @@ struct SolverOptions {
   // converged within 5 iterations at 0.3 / 0.1 / 0.05: single pallet 40.5 / 74.5 / 81 % with
   // outliers 4 / 4.5 / 5.5 %; double 13 / 44 / 53 %, outliers 0.5 % each; flat 49 / 77 % (0.3 /
   // 0.1), none. 0.1: most of the gain for one more single-pallet outlier in 200. Proximity 3 or 30
-  // instead of 10 was worse. (stride train gen keeps 0.3 for its data: the recipes in
-  // weights/README.md.)
+  // instead of 10 was worse. stride plan, run and train eval take nlp::projection_cost_weight(env)
+  // (scenario.hpp: 0.03 on flat ground and the double pallet); stride train gen keeps 0.3 for its
+  // data (the recipes in weights/README.md).
   double projection_cost_weight = 0.1;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
   // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
