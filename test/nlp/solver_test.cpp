@@ -41,17 +41,27 @@ TEST(SolverTest, MapsEveryIpoptStatus) {
   EXPECT_STREQ(status_name(SolveStatus::kMaxIter), "max_iter");
 }
 
+// The flat trot from (-1.0, 0.2, 0.1) with its heuristic guess: the options-file tests' problem.
+struct FlatStart {
+  terrain::HeightMap flat;
+  Formulation nlp{flat_spec(), robot(), flat};
+  Eigen::VectorXd x0;
+  FlatStart() {
+    Task task;
+    task.start = Eigen::Vector3d(-1.0, 0.2, 0.1);
+    nlp.set_task(task);
+    x0.resize(nlp.num_variables());
+    nlp.heuristic(x0);
+  }
+};
+
 // Ipopt's own default options file (./ipopt.opt) is never read: the directory the planner starts
 // in cannot change the plan. A file named in the options is read, after stride's settings; a
 // missing one is an error naming it.
 TEST(SolverTest, ReadsOnlyTheNamedIpoptOptionsFile) {
-  const terrain::HeightMap flat;
-  Formulation nlp(flat_spec(), robot(), flat);
-  Task task;
-  task.start = Eigen::Vector3d(-1.0, 0.2, 0.1);
-  nlp.set_task(task);
-  Eigen::VectorXd x0(nlp.num_variables());
-  nlp.heuristic(x0);
+  FlatStart start;
+  Formulation& nlp = start.nlp;
+  const Eigen::VectorXd& x0 = start.x0;
   const std::filesystem::path dir = std::filesystem::temp_directory_path() / "stride_ipopt_opt_test";
   std::filesystem::create_directories(dir);
   const std::filesystem::path cwd = std::filesystem::current_path();
@@ -78,16 +88,13 @@ TEST(SolverTest, ReadsOnlyTheNamedIpoptOptionsFile) {
 }
 
 // The options file also wins over the settings solve() makes for each kind of solve (a
-// projection's barrier and slack pushes: Ipopt keeps what a file set), so it can override them: a projection with the file
-// setting the slack pushes back to 1e-6 takes another path than one with stride's 3e-2.
+// projection's barrier and slack pushes: Ipopt keeps what a file set), so it can override them:
+// a projection with the file setting the slack pushes back to 1e-6 takes another path than one
+// with stride's 3e-2.
 TEST(SolverTest, OptionsFileOverridesThePerSolveSettings) {
-  const terrain::HeightMap flat;
-  Formulation nlp(flat_spec(), robot(), flat);
-  Task task;
-  task.start = Eigen::Vector3d(-1.0, 0.2, 0.1);
-  nlp.set_task(task);
-  Eigen::VectorXd x0(nlp.num_variables());
-  nlp.heuristic(x0);
+  FlatStart start;
+  Formulation& nlp = start.nlp;
+  const Eigen::VectorXd& x0 = start.x0;
   const std::filesystem::path file =
       std::filesystem::temp_directory_path() / "stride_ipopt_per_solve_test.opt";
   SolverOptions options;
