@@ -11,6 +11,7 @@ namespace stride::nlp {
 double projection_cost_weight(terrain::TerrainKind env) {
   return env == terrain::TerrainKind::kSinglePallet ? 0.1 : 0.03;
 }
+
 namespace {
 
 void check(const char* what, double v, double lo, double hi) {

@@ -376,8 +376,9 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
   // small pushes, or a smaller mu_init, took more). The inequality slacks start 3e-2 (scaled
   // units) inside instead: with 1e-6 the first steps were cut to a fraction by the
-  // fraction-to-boundary rule (alpha_pr 0.1..0.5) where the guess's dynamics repair pushed a slack
-  // onto its bound. Measured on 200 held-out tasks each (shipped nets, seed 1001), converged
+  // fraction-to-boundary rule (alpha_pr 0.1..0.5), because the guess's nearly active rows (swing
+  // clearance 0.4 mm off its bound, the kinematic box) had their slacks on the bound and the
+  // first step, repairing the dynamics, moves those rows towards it. Measured on 200 held-out tasks each (shipped nets, seed 1001), converged
   // within 5 iterations: single pallet 19.5 -> 40.5 %, double 5.5 -> 13 %, flat 40 -> 49 %, the
   // same outliers; 1e-2 and 5e-2 gave less (31 %, 31 % single), 1e-1 none, and pushing the
   // variable bounds as well changed nothing.
@@ -394,7 +395,11 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // Projections start with zero constraint multipliers instead of Ipopt's least-squares estimate
   // (one more factorization before the first iteration): on 200 held-out tasks each the same
   // iteration counts (within 5: single 74.5 -> 75 %, double 44 -> 43.5 %, flat 77 %), median
-  // plan 80 -> 70 ms single, 89 -> 79 double, 54 -> 47 flat (the other core busy).
+  // plan 80 -> 70 ms single, 89 -> 79 double, 54 -> 47 flat (the other core busy). For the costed
+  // solve as well (with mumps_permuting_scaling 0) the first iteration would be 1.6x the mean flat
+  // and 1.9x on the pallets (bench nlp) instead of 2.6x and 3.3-3.6x, the same mean cost over 20 flat
+  // tasks; but the plan for -1.5,0,0 moved from cost 11.8 to 15.4 and its walk tripped RF_KFE's
+  // velocity limit (the costed solve ends on its iteration budget, so single plans move).
   o.SetNumericValue("constr_mult_init_max", project ? 0.0 : 1e3);
   for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
   for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);

@@ -43,14 +43,11 @@ struct SolverOptions {
   // of the costs keeps what they were fitted for. Measured on the single pallet (proximity 1):
   // edge cost 98 -> 0.2..2 and plan cost 105 -> 6..10 at 0.01, lower costs than the heuristic's
   // solve but 2-3 times the iterations at 1.0. Both weights 10 times larger (10, 0.3) took 12-15
-  // iterations where (1, 0.03) took 13-21, and 10 times smaller took more (older nets). With the
-  // nets fitted on 17400 / 14000 outcomes and proximity 10, 200 held-out tasks each (seed 1001),
-  // converged within 5 iterations at 0.3 / 0.1 / 0.05: single pallet 40.5 / 74.5 / 81 % with
-  // outliers 4 / 4.5 / 5.5 %; double 13 / 44 / 53 %, outliers 0.5 % each; flat 49 / 77 % (0.3 /
-  // 0.1), none. 0.1: most of the gain for one more single-pallet outlier in 200. Proximity 3 or 30
-  // instead of 10 was worse. stride plan, run and train eval take nlp::projection_cost_weight(env)
-  // (scenario.hpp: 0.03 on flat ground and the double pallet); stride train gen keeps 0.3 for its
-  // data (the recipes in weights/README.md).
+  // iterations where (1, 0.03) took 13-21, and 10 times smaller took more (older nets). The
+  // nets fitted on more data need less: stride plan, run and train eval take
+  // nlp::projection_cost_weight(env) (scenario.hpp, with the measurements: 0.03 on flat ground and
+  // the double pallet, 0.1 on the single pallet, against 0.3 before); proximity 3, 5, 20 or 30
+  // instead of 10 was worse. stride train gen keeps 0.3 for its data (weights/README.md).
   double projection_cost_weight = 0.1;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
   // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
