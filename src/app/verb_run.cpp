@@ -319,7 +319,7 @@ int run(const Args& args) {
       const learn::LearnedInitializer initializer = learn::LearnedInitializer::embedded(problem);
       initializer.guess(task_xyyaw, no_pallet, x0);
       options.project_only = true;
-      options.projection_cost_weight = nlp::projection_cost_weight(terrain::TerrainKind::kFlat);
+      options.projection_cost_weight = nlp::projection_cost_weight(problem.spec().env);
     } else {
       problem.heuristic(x0);
     }
