@@ -26,6 +26,7 @@ struct Row {
   double first_iter_ms = 0, mean_iter_ms = 0, solve_ms = 0;
   double resolve_first_iter_ms = 0, resolve_mean_iter_ms = 0;  // the same Solver again
   std::string status;
+  bool exact = false;  // the Hessian of this row's runs
 };
 
 // The paper's Table I (i7-7500U): first / mean per-iteration ms, flat and pallets.
@@ -47,8 +48,12 @@ int bench_nlp(const Args& args) {
   const bool json = args.flag_set("json");
   const std::string low_rank = args.get_choice("low-rank", {"extended", "sherman-morrison"});
   const bool extended = low_rank == "extended";
-  const std::string hessian = args.get_choice("hessian", {"limited-memory", "exact"});
-  const bool exact = hessian == "exact";
+  const std::string hessian = args.get_choice("hessian", {"limited-memory", "exact", "exact-costed"});
+  // exact-costed: the exact Hessian for the rows with costs only (L-BFGS without), one table with
+  // both treatments where each is measured.
+  auto exact_for = [&](terrain::TerrainKind, bool costs) {
+    return hessian == "exact" || (hessian == "exact-costed" && costs);
+  };
   const std::string options_file = args.has("ipopt-options") ? args.get("ipopt-options") : "";
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   std::vector<Row> rows;
@@ -74,7 +79,7 @@ int bench_nlp(const Args& args) {
         timed.max_iter = 100;
         timed.two_phase = false;  // one Ipopt run of 100 iterations, with the costs if any
         timed.low_rank_extended = extended;
-        timed.exact_hessian = exact;
+        timed.exact_hessian = exact_for(env, costs);
         timed.ipopt_options_file = options_file;
         nlp::Solver timer(problem, timed);
         const nlp::SolveResult& t = timer.solve(x0);
@@ -83,6 +88,7 @@ int bench_nlp(const Args& args) {
         row.env = e == 0 ? "flat" : "pallets";
         row.costs = costs;
         row.variables = problem.num_variables();
+        row.exact = exact_for(env, costs);
         row.timed_iterations = t.iterations;
         row.first_iter_ms = t.first_iter_ms;
         // Mean over iterations 2..N, so the first (with Ipopt's set-up) is reported on its own.
@@ -95,7 +101,7 @@ int bench_nlp(const Args& args) {
                                                         : again.solve_ms;
         nlp::SolverOptions whole;
         whole.low_rank_extended = extended;
-        whole.exact_hessian = exact;
+        whole.exact_hessian = exact_for(env, costs);
         whole.ipopt_options_file = options_file;
         nlp::Solver solver(problem, whole);
         const nlp::SolveResult& s = solver.solve(x0);
@@ -120,7 +126,7 @@ int bench_nlp(const Args& args) {
     nlp::Formulation problem(spec, robot, flat);
     nlp::SolverOptions whole;
     whole.low_rank_extended = extended;
-    whole.exact_hessian = exact;
+    whole.exact_hessian = exact_for(terrain::TerrainKind::kFlat, c == 1);
     whole.ipopt_options_file = options_file;
     nlp::Solver solver(problem, whole);
     Eigen::VectorXd x0(problem.num_variables());
@@ -150,6 +156,7 @@ int bench_nlp(const Args& args) {
           .field("variant", r.variant)
           .field("env", r.env)
           .field("costs", r.costs)
+          .field("hessian", r.exact ? "exact" : "limited-memory")
           .field("variables", r.variables)
           .field("first_iter_ms", r.first_iter_ms)
           .field("mean_iter_ms", r.mean_iter_ms)
@@ -174,12 +181,13 @@ int bench_nlp(const Args& args) {
     std::printf("%s\n", w.str().c_str());
     return 0;
   }
-  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS, %s Hessian%s); "
-              "per-iteration ms over 100 iterations; solve from the heuristic\n",
-              exact ? "exact (colored finite differences of the analytic gradients)" : "limited-memory",
-              exact ? "" : (", " + low_rank + " KKT solve").c_str());
-  std::printf("%-14s %-8s %-6s %5s | %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
-              "variant", "env", "costs", "vars", "first ms", "mean ms", "re first", "re mean",
+  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS; Hessian %s: L-BFGS with "
+              "the %s KKT solve, or exact by colored finite differences of the analytic gradients, "
+              "after an L-BFGS feasibility phase in the whole solve); per-iteration ms over 100 "
+              "iterations; solve from the heuristic\n",
+              hessian.c_str(), low_rank.c_str());
+  std::printf("%-14s %-8s %-6s %5s %-7s | %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
+              "variant", "env", "costs", "vars", "hessian", "first ms", "mean ms", "re first", "re mean",
               "iters", "solve ms", "status");
   for (const Row& r : rows) {
     double pf = 0, pm = 0;
@@ -189,8 +197,9 @@ int bench_nlp(const Args& args) {
         pm = r.env == "flat" ? p.flat_mean : p.pallet_mean;
       }
     }
-    std::printf("%-14s %-8s %-6s %5d | %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %-10s | %s\n",
+    std::printf("%-14s %-8s %-6s %5d %-7s | %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %-10s | %s\n",
                 r.variant.c_str(), r.env.c_str(), r.costs ? "yes" : "no", r.variables,
+                r.exact ? "exact" : "L-BFGS",
                 r.first_iter_ms, r.mean_iter_ms, r.resolve_first_iter_ms, r.resolve_mean_iter_ms,
                 r.iterations, r.solve_ms, r.status.c_str(),
                 r.costs ? (std::to_string(int(pf)) + " / " + std::to_string(int(pm))).c_str() : "");

@@ -219,6 +219,9 @@ struct Formulation::Impl {
   std::vector<int> row_ptr, cols, rows_of_entry;
   std::vector<std::vector<int>> building;
   bool structure = false, want_jac = false;
+  // jacobian_rows: evaluate only the row units whose first row is marked (nullptr: all).
+  const std::uint8_t* row_mask = nullptr;
+  bool skip(int row) const { return row_mask != nullptr && row_mask[row] == 0; }
   std::vector<double> acc;
   double* jac_out = nullptr;
   double* g_out = nullptr;
@@ -411,6 +414,9 @@ struct Formulation::Impl {
 
   // ---- costs ----
   double cost_term(int term, double* grad);
+  // The costs' Hessian as triplets in a fixed order (entries may repeat; each pair once, either
+  // triangle, the diagonal once); rows/cols/values may be null (count only, or values only).
+  int cost_hessian(int* rows, int* cols, double* values) const;
 };
 
 void Formulation::Impl::nominal_swings(
@@ -692,6 +698,7 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   for (int k = 0; k < num_seg; ++k) {
    for (int side = 0; side < 2; ++side) {
     const double t = (k + side) * spec.dt;
+    if (skip(blocks[0].first + 12 * k + 6 * side)) continue;
     begin(blocks[0].first + 12 * k + 6 * side);
     base_in(k, t, false, 0, r);
     base_in(k, t, false, 2, rdd);
@@ -756,13 +763,20 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   // Kinematic box: R^T (p - r) - nominal within +-box_half; base clearance r_z - p_z.
   for (int k = 0; k < npts; ++k) {
     const double t = k * spec.dt;
+    auto box_row = [&](int f) { return blocks[1].first + 3 * (k * kNumFeet + f); };
+    auto clearance_row = [&](int f) { return blocks[2].first + k * kNumFeet + f; };
+    bool any = false;
+    for (int f = 0; f < kNumFeet; ++f) any = any || !skip(box_row(f)) || !skip(clearance_row(f));
+    if (!any) continue;
     base(t, false, 0, r);
     base(t, true, 0, e);
     const Euler eu(e.v);
     for (int f = 0; f < kNumFeet; ++f) {
+      if (skip(box_row(f)) && skip(clearance_row(f))) continue;
       foot(f, t, p);
       const Eigen::Vector3d rel = p.v - r.v;
-      begin(blocks[1].first + 3 * (k * kNumFeet + f));
+      if (!skip(box_row(f))) {
+      begin(box_row(f));
       const Eigen::Vector3d box = eu.r.transpose() * rel - robot.nominal_foot[f];
       for (int d = 0; d < 3; ++d) set_g(d, box[d]);
       if (want_jac) {
@@ -774,7 +788,9 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
         add_lin(0, j_e, e);
       }
       flush(3);
-      begin(blocks[2].first + k * kNumFeet + f);
+      }
+      if (skip(clearance_row(f))) continue;
+      begin(clearance_row(f));
       set_g(0, r.v.z() - p.v.z());
       if (want_jac) {
         const Eigen::RowVector3d ez(0, 0, 1);
@@ -788,6 +804,7 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   // Footholds on the (smoothed) terrain.
   for (size_t i = 0; i < stance_nodes.size(); ++i) {
     const int id = stance_nodes[i];
+    if (skip(blocks[3].first + static_cast<int>(i))) continue;
     begin(blocks[3].first + static_cast<int>(i));
     const Eigen::Vector3d q = value(id);
     Eigen::Vector2d grad;
@@ -802,7 +819,9 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   for (int f = 0; f < kNumFeet; ++f) {
     for (const Phase& ph : phases[f]) {
       if (ph.stance) continue;
-      begin(blocks[4].first + 2 * apex_index++);
+      const int row = blocks[4].first + 2 * apex_index++;
+      if (skip(row)) continue;
+      begin(row);
       const double z = value(ph.foot_node).z();
       set_g(0, z - value(ph.prev).z());
       set_g(1, z - value(ph.next).z());
@@ -817,6 +836,7 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   const double mu = robot.friction;
   for (size_t i = 0; i < force_nodes.size(); ++i) {
     const int id = force_nodes[i];
+    if (skip(blocks[5].first + 4 * static_cast<int>(i))) continue;
     begin(blocks[5].first + 4 * static_cast<int>(i));
     const Eigen::Vector3d fv = value(id);
     for (int d = 0; d < 2; ++d) {
@@ -845,6 +865,8 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
           for (int end = 0; end < 2; ++end) {
             const int id = ph.force[i + end];
             if (id == zero_node) continue;
+            const int row = blocks[6].first + 5 * hull++;
+            if (skip(row)) continue;
             // b = value + sign h/3 rate, h = dur / 3.
             const double sign = end == 0 ? 1.0 : -1.0;
             Lin3& q = fq;
@@ -857,7 +879,7 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
             const Eigen::Vector3d dt1 = sign / 9.0 * rate(id);
             q.add(time_var[ph.t1], dt1, Eigen::Vector3d::Ones());
             q.add(time_var[ph.t0], Eigen::Vector3d(-dt1), Eigen::Vector3d::Ones());
-            begin(blocks[6].first + 5 * hull++);
+            begin(row);
             const Eigen::Matrix<double, 5, 1> gv = a * q.v;
             for (int j = 0; j < 5; ++j) set_g(j, gv[j]);
             add_lin(0, a, q);
@@ -975,6 +997,112 @@ double Formulation::Impl::cost_term(int term, double* grad) {
       break;
   }
   return total;
+}
+
+int Formulation::Impl::cost_hessian(int* rows, int* cols, double* values) const {
+  const CostWeights& w = spec.costs;
+  const double wd = w.derivative_weight;
+  int count = 0;
+  auto emit = [&](int i, int j, double v) {
+    if (i < 0 || j < 0) return;
+    if (rows) {
+      rows[count] = std::max(i, j);
+      cols[count] = std::min(i, j);
+    }
+    if (values) values[count] = v;
+    ++count;
+  };
+  Eigen::Matrix4d g0, dg0, ddg0, g1, dg1, ddg1;
+  // The integral of cost_term: j(n, h) = n^T Q(h) n - 2 ref c(h) . n + ref^2 h, h = s (T1 - T0).
+  auto integral = [&](int a, int b, int d, int t0, int t1, double fa, double fb, int k, double ref, double wt) {
+    const double s = fb - fa;
+    const double h = s * (time_val[t1] - time_val[t0]);
+    hermite::gram(k, h, g0, dg0, &ddg0);
+    hermite::gram(k + 1, h, g1, dg1, &ddg1);
+    const Eigen::Matrix4d q = g0 + wd * g1, dq = dg0 + wd * dg1, ddq = ddg0 + wd * ddg1;
+    const Eigen::Vector4d nv(node_val[a * 6 + d], node_val[a * 6 + 3 + d], node_val[b * 6 + d],
+                             node_val[b * 6 + 3 + d]);
+    Eigen::Vector4d dc = Eigen::Vector4d::Zero(), ddc = Eigen::Vector4d::Zero();
+    if (ref != 0.0 && k == 0) {
+      dc = hermite::integral_dh(h);
+      ddc = hermite::integral_ddh();
+    }
+    const int vars[4] = {slot(a, d), slot(a, 3 + d), slot(b, d), slot(b, 3 + d)};
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j <= i; ++j) emit(vars[i], vars[j], wt * 2 * q(i, j));
+    }
+    const int tv[2] = {time_var[t0], time_var[t1]};
+    if (tv[0] < 0 && tv[1] < 0) return;
+    const Eigen::Vector4d jnh = wt * (2 * dq * nv - 2 * ref * dc);
+    const double jhh = wt * (nv.dot(ddq * nv) - 2 * ref * ddc.dot(nv));
+    const double sign[2] = {-s, s};  // dh / dT0, dh / dT1
+    for (int e = 0; e < 2; ++e) {
+      if (tv[e] < 0) continue;
+      for (int i = 0; i < 4; ++i) emit(vars[i], tv[e], sign[e] * jnh[i]);
+      emit(tv[e], tv[e], s * s * jhh);
+    }
+    if (tv[0] >= 0 && tv[1] >= 0) emit(tv[0], tv[1], -s * s * jhh);
+  };
+  if (w.base_z_velocity > 0 || w.base_angular_velocity > 0) {
+    for (int k = 0; k < num_seg; ++k) {
+      const double fa = k * spec.dt / spec.horizon, fb = (k + 1) * spec.dt / spec.horizon;
+      if (w.base_z_velocity > 0) integral(base_lin[k], base_lin[k + 1], 2, zero_time, end_time, fa, fb, 1, 0.0, w.base_z_velocity);
+      if (w.base_angular_velocity > 0) {
+        for (int d = 0; d < 3; ++d) {
+          integral(base_ang[k], base_ang[k + 1], d, zero_time, end_time, fa, fb, 1, 0.0, w.base_angular_velocity);
+        }
+      }
+    }
+  }
+  const double share = spec.gait == Gait::kTrot ? 2.0 : 3.0;
+  for (int f = 0; f < kNumFeet; ++f) {
+    for (const Phase& ph : phases[f]) {
+      if (!ph.stance) continue;
+      for (int i = 0; i < 3; ++i) {
+        for (int d = 0; d < 3; ++d) {
+          const double wt = d < 2 ? w.force : w.normal_force;
+          if (wt <= 0) continue;
+          const double ref = d < 2 ? 0.0 : robot.mass * kGravity / share;
+          integral(ph.force[i], ph.force[i + 1], d, ph.t0, ph.t1, i / 3.0, (i + 1) / 3.0, 0, ref, wt);
+        }
+      }
+    }
+  }
+  if (w.edge > 0) {
+    // The Gaussian edge penalty's 2 x 2 Hessian per foothold by central differences of its
+    // analytic gradient (a closed form would need the penalty's blend of edges spelled out twice).
+    for (int id : stance_nodes) {
+      const Eigen::Vector3d q = value(id);
+      Eigen::Matrix2d hxy = Eigen::Matrix2d::Zero();
+      if (values) {
+        const double e = 1e-5;
+        for (int c = 0; c < 2; ++c) {
+          Eigen::Vector2d gp, gm;
+          const Eigen::Vector2d step = e * Eigen::Vector2d::Unit(c);
+          map.edge_penalty(q.x() + step.x(), q.y() + step.y(), w.edge_sigma, &gp);
+          map.edge_penalty(q.x() - step.x(), q.y() - step.y(), w.edge_sigma, &gm);
+          hxy.col(c) = w.edge * (gp - gm) / (2 * e);
+        }
+      }
+      emit(slot(id, 0), slot(id, 0), hxy(0, 0));
+      emit(slot(id, 1), slot(id, 0), 0.5 * (hxy(1, 0) + hxy(0, 1)));
+      emit(slot(id, 1), slot(id, 1), hxy(1, 1));
+    }
+  }
+  if (w.swing_height > 0) {
+    // (z - (z_prev + z_next) / 2 - c)^2: 2 w a a^T, a = (1, -1/2, -1/2).
+    for (int f = 0; f < kNumFeet; ++f) {
+      for (const Phase& ph : phases[f]) {
+        if (ph.stance) continue;
+        const int v[3] = {slot(ph.foot_node, 2), slot(ph.prev, 2), slot(ph.next, 2)};
+        const double a[3] = {1.0, -0.5, -0.5};
+        for (int i = 0; i < 3; ++i) {
+          for (int j = 0; j <= i; ++j) emit(v[i], v[j], 2 * w.swing_height * a[i] * a[j]);
+        }
+      }
+    }
+  }
+  return count;
 }
 
 // ---- Formulation ----
@@ -1245,6 +1373,15 @@ void Formulation::cost_gradient(const double* x, double* grad) {
   for (int t = 0; t < num_cost_terms(); ++t) impl_->cost_term(t, grad);
 }
 
+int Formulation::cost_hessian_entries() const { return impl_->cost_hessian(nullptr, nullptr, nullptr); }
+
+void Formulation::cost_hessian_structure(int* rows, int* cols) const { impl_->cost_hessian(rows, cols, nullptr); }
+
+void Formulation::cost_hessian_values(const double* x, double* values) {
+  impl_->load(x);
+  impl_->cost_hessian(nullptr, nullptr, values);
+}
+
 int Formulation::num_cost_terms() const { return 6; }
 
 std::string Formulation::cost_term_name(int term) const {
@@ -1267,6 +1404,22 @@ void Formulation::jacobian_structure(int* rows, int* cols) const {
 
 void Formulation::jacobian_values(const double* x, double* values) {
   impl_->eval_rows(x, nullptr, values);
+}
+
+void Formulation::jacobian_rows(const double* x, double* values, const std::uint8_t* row_mask) {
+  impl_->row_mask = row_mask;
+  impl_->eval_rows(x, nullptr, values);
+  impl_->row_mask = nullptr;
+}
+
+std::vector<std::pair<int, int>> Formulation::row_units() const {
+  std::vector<std::pair<int, int>> units;
+  const std::vector<Block>& b = impl_->blocks;
+  const int sizes[7] = {6, 3, 1, 1, 2, 4, 5};
+  for (int i = 0; i < 7; ++i) {
+    for (int r = b[i].first; r < b[i].first + b[i].count; r += sizes[i]) units.emplace_back(r, sizes[i]);
+  }
+  return units;
 }
 
 void Formulation::scaling(double* x_scale, double* g_scale) const {

@@ -53,7 +53,7 @@ inline Basis basis(double tau, double h, int order) {
 
 // Gram matrices G_k(h) with integral_0^h (p^(k))^2 dtau = n^T G_k n, k = 0, 1, 2, and dG/dh.
 // Each entry is a constant times h^(b_k + e_i + e_j), e = 1 for the two rate entries.
-inline void gram(int k, double h, Eigen::Matrix4d& g, Eigen::Matrix4d& dg) {
+inline void gram(int k, double h, Eigen::Matrix4d& g, Eigen::Matrix4d& dg, Eigen::Matrix4d* ddg = nullptr) {
   static const double k0[4][4] = {{156, 22, 54, -13}, {22, 4, 13, -3}, {54, 13, 156, -22},
                                   {-13, -3, -22, 4}};
   static const double k1[4][4] = {{36, 3, -36, 3}, {3, 4, -3, -1}, {-36, -3, 36, -3},
@@ -70,6 +70,7 @@ inline void gram(int k, double h, Eigen::Matrix4d& g, Eigen::Matrix4d& dg) {
       const double hp = std::pow(h, p);
       g(i, j) = scale * kk[i][j] * hp;
       dg(i, j) = scale * kk[i][j] * p * hp / h;
+      if (ddg) (*ddg)(i, j) = scale * kk[i][j] * p * (p - 1) * hp / (h * h);
     }
   }
 }
@@ -77,5 +78,6 @@ inline void gram(int k, double h, Eigen::Matrix4d& g, Eigen::Matrix4d& dg) {
 // integral_0^h p dtau = c . n, and dc/dh.
 inline Eigen::Vector4d integral(double h) { return {h / 2, h * h / 12, h / 2, -h * h / 12}; }
 inline Eigen::Vector4d integral_dh(double h) { return {0.5, h / 6, 0.5, -h / 6}; }
+inline Eigen::Vector4d integral_ddh() { return {0.0, 1.0 / 6, 0.0, -1.0 / 6}; }
 
 }  // namespace stride::nlp::hermite

@@ -223,8 +223,16 @@ class Adapter : public Ipopt::TNLP {
       std::copy(hessian_->cols().begin(), hessian_->cols().end(), cols);
       return true;
     }
-    const FdHessian::Gradient grad = [this, n](const double* at, double* g) { eval_grad_f(n, at, true, g); };
-    hessian_->values(x, obj_factor, lambda, grad, values);
+    // The objective of eval_f: the projection's (proximity on the diagonal plus a share of the
+    // costs) or the costs or nothing.
+    if (proximity_weight_ > 0.0) {
+      if (diagonal_.size() != static_cast<size_t>(n)) diagonal_.resize(n);
+      for (int i = 0; i < n; ++i) diagonal_[i] = proximity_weight_ * x_scale_[i] * x_scale_[i];
+      const double cw = has_costs_ && proximity_cost_weight_ > 0.0 ? proximity_cost_weight_ : 0.0;
+      hessian_->values(x, obj_factor, lambda, cw, diagonal_.data(), values);
+    } else {
+      hessian_->values(x, obj_factor, lambda, with_cost_ ? 1.0 : 0.0, nullptr, values);
+    }
     return true;
   }
   bool intermediate_callback(Ipopt::AlgorithmMode, Ipopt::Index iter, Ipopt::Number,
@@ -270,6 +278,7 @@ class Adapter : public Ipopt::TNLP {
   bool has_costs_ = nlp_.spec().costs.any();
   bool stop_when_feasible_ = false;
   FdHessian* hessian_ = nullptr;
+  std::vector<double> diagonal_;  // the projection's proximity Hessian
   double proximity_weight_ = 0.0, proximity_cost_weight_ = 0.0;
   Eigen::VectorXd x_scale_;
   double last_violation_ = 0.0, last_cost_ = 0.0;
@@ -291,11 +300,16 @@ struct Solver::Impl {
   // adaptive) needs the rebuild. MUMPS's symbolic analysis is redone on every Ipopt run all the
   // same (Ipopt 3.11 resets its linear solver's structure flag on every initialization: print
   // level 7 shows MUMPS-1 at the start of each run).
-  std::optional<bool> built_for_projection;  // empty: nothing built yet
-  Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, bool projection) {
-    const bool same = built_for_projection == projection;
-    app->Options()->SetStringValue("warm_start_same_structure", same ? "yes" : "no");
-    built_for_projection = projection;
+  // The same for a change of Hessian (exact_hessian: L-BFGS for feasibility, then exact).
+  std::optional<std::pair<bool, bool>> built_for;  // (projection, exact Hessian); empty: nothing built
+  Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, bool projection,
+                                          bool exact = false) {
+    const std::pair<bool, bool> kind{projection, exact};
+    const bool same = built_for == kind;
+    Ipopt::OptionsList& o = *app->Options();
+    o.SetStringValue("warm_start_same_structure", same ? "yes" : "no");
+    o.SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");  // free (constructor)
+    built_for = kind;
     return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
   }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
@@ -340,14 +354,20 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
                                   ? std::string()
                                   : " (check the options file " + options.ipopt_options_file + ")"));
   }
-  // An options file may set hessian_approximation; it must agree with exact_hessian (the Hessian
-  // is only built for it, and without it eval_h has nothing to give).
-  std::string hessian;
-  o.GetStringValue("hessian_approximation", hessian, "");
-  if ((hessian == "exact") != options.exact_hessian) {
-    throw std::invalid_argument("nlp: the Ipopt options file " + options.ipopt_options_file +
-                                " sets hessian_approximation " + hessian +
-                                "; choose the Hessian with --hessian (limited-memory or exact) instead");
+  // The Hessian is stride's to choose per Ipopt run (exact_hessian: L-BFGS for the feasibility
+  // phase, then the exact one; the finite-difference Hessian is only built for it), so an options
+  // file must not set hessian_approximation: a setting it made cannot be overwritten.
+  // (SetStringValue reports success either way; a setting that did not take shows on reading it
+  // back, so both values are tried.)
+  for (const char* value : {"limited-memory", "exact", options.exact_hessian ? "exact" : "limited-memory"}) {
+    o.SetStringValue("hessian_approximation", value);
+    std::string now;
+    o.GetStringValue("hessian_approximation", now, "");
+    if (now != value) {
+      throw std::invalid_argument("nlp: the Ipopt options file " + options.ipopt_options_file +
+                                  " sets hessian_approximation; choose the Hessian with --hessian"
+                                  " (limited-memory or exact) instead");
+    }
   }
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
@@ -367,8 +387,10 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool costs = s.nlp.spec().costs.any();
   const bool project = s.options.project_only;
   // The phases are for L-BFGS (its iterates drift off the constraints with costs); with the exact
-  // Hessian one costed run converges (flat: 40-55 iterations, README).
-  const bool two_phase = costs && s.options.two_phase && !project && !s.options.exact_hessian;
+  // Hessian the costed run converges, from the feasible point L-BFGS finds first (README).
+  const bool exact = s.options.exact_hessian;
+  const bool two_phase = costs && s.options.two_phase && !project && !exact;
+  const bool exact_after_feasible = costs && !project && exact && s.options.two_phase;
   a.x0() = x0;
   a.set_stop_when_feasible(project);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
@@ -414,8 +436,26 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // reduction. The result is the cheapest feasible point of the three phases (phase 2's trial points
   // included): feasible to the tolerance with the cost reduced, not a certified optimum.
   o.SetIntegerValue("max_iter", s.options.max_iter);
-  a.set_phase(!two_phase && !project);
-  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project);
+  a.set_phase(!two_phase && !project && !exact_after_feasible);
+  // exact_hessian: feasibility by L-BFGS (7-30 iterations from the heuristic), then the costs with
+  // the exact Hessian from that point. Started at the heuristic, the exact Newton steps spent
+  // their first 40 iterations heavily regularized (lg(rg) 4-6: the Lagrangian's Hessian is far
+  // from convex there) before they converged (flat: 54 iterations, 2.5 s, against 15 + 18 now).
+  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project, exact && !exact_after_feasible);
+  if (exact_after_feasible && a.iterations() < s.options.max_iter) {
+    a.x0() = a.x();
+    a.set_phase(true);
+    a.keep_if_best(a.x());
+    o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
+    // A fixed barrier schedule from mu 3e-2: measured on 8 flat tasks (stride plan), 27-51
+    // iterations in all against 35-62 with the adaptive rule (the same costs); mu_init 0.1:
+    // 26-60, 1e-2: 33-56, 1e-3: 45, 1e-4: 61-63 on the first task. Bound pushes 1e-2 or 1e-4:
+    // the same.
+    o.SetStringValue("mu_strategy", "monotone");
+    o.SetNumericValue("mu_init", 3e-2);
+    rs = s.optimize(tnlp, project, true);
+    a.keep_if_best(a.x());
+  }
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
     a.x0() = a.x();

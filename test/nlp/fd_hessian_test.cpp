@@ -62,8 +62,7 @@ void check_products(terrain::TerrainKind env, double lambda_scale) {
       return g;
     };
     std::vector<double> values(hessian.nonzeros());
-    hessian.values(x.data(), sigma, lambda.data(), [&](const double* at, double* g) { nlp.cost_gradient(at, g); },
-                   values.data());
+    hessian.values(x.data(), sigma, lambda.data(), 1.0, nullptr, values.data());
     Eigen::VectorXd hv = Eigen::VectorXd::Zero(n);
     for (int k = 0; k < hessian.nonzeros(); ++k) {
       const int i = hessian.rows()[k], j = hessian.cols()[k];
@@ -79,6 +78,48 @@ void check_products(terrain::TerrainKind env, double lambda_scale) {
       EXPECT_NEAR(hv[i], fd[i], tol) << "row " << i << " (" << category_name(category[i]) << ")";
     }
   }
+}
+
+// jacobian_rows evaluates the marked row units exactly as jacobian_values does and leaves the
+// others' values alone; the units tile the rows.
+TEST(FdHessianTest, PartialJacobianEvaluatesOnlyTheMarkedUnits) {
+  const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+  const terrain::HeightMap map(terrain::TerrainKind::kSinglePallet, pallet);
+  Formulation nlp(scenario_spec(terrain::TerrainKind::kSinglePallet, true), robot(), map);
+  nlp.set_task(scenario_task(terrain::TerrainKind::kSinglePallet, {-1.0, 0.2, 0.1}, pallet));
+  const int m = nlp.num_constraints(), nnz = nlp.jacobian_nonzeros();
+  const std::vector<std::pair<int, int>> units = nlp.row_units();
+  int next = 0;
+  for (const auto& [first, count] : units) {
+    ASSERT_EQ(first, next);
+    ASSERT_GT(count, 0);
+    next = first + count;
+  }
+  ASSERT_EQ(next, m);
+  std::vector<int> jr(nnz), jc(nnz);
+  nlp.jacobian_structure(jr.data(), jc.data());
+  Eigen::VectorXd x(nlp.num_variables());
+  nlp.heuristic(x);
+  x.array() += 0.01;
+  std::vector<double> full(nnz), part(nnz, -777.0);
+  nlp.jacobian_values(x.data(), full.data());
+  std::vector<std::uint8_t> mask(m, 0), marked_row(m, 0);
+  for (size_t u = 0; u < units.size(); u += 3) {
+    mask[units[u].first] = 1;
+    for (int r = units[u].first; r < units[u].first + units[u].second; ++r) marked_row[r] = 1;
+  }
+  nlp.jacobian_rows(x.data(), part.data(), mask.data());
+  int evaluated = 0;
+  for (int k = 0; k < nnz; ++k) {
+    if (marked_row[jr[k]]) {
+      EXPECT_EQ(part[k], full[k]) << "row " << jr[k] << " col " << jc[k];
+      ++evaluated;
+    } else {
+      EXPECT_EQ(part[k], -777.0) << "row " << jr[k] << " (not marked) was written";
+    }
+  }
+  EXPECT_GT(evaluated, nnz / 5);
+  EXPECT_LT(evaluated, nnz / 2);
 }
 
 TEST(FdHessianTest, ProductsMatchDirectionalDifferencesFlat) { check_products(terrain::TerrainKind::kFlat, 1.0); }
@@ -105,6 +146,28 @@ TEST(FdHessianTest, SolverWithTheExactHessianConverges) {
   const SolveResult& r = solver.solve(x0);
   EXPECT_EQ(r.status, SolveStatus::kConverged);
   EXPECT_LE(r.max_violation, 1e-4);
+}
+
+// With the costs, the exact Hessian (after the L-BFGS feasibility phase) ends at Ipopt's optimum,
+// feasible, at no higher a cost than the L-BFGS phases reach on the same task.
+TEST(FdHessianTest, CostedFlatSolveWithTheExactHessianReachesAnOptimum) {
+  const terrain::HeightMap flat;
+  Formulation nlp(scenario_spec(terrain::TerrainKind::kFlat, true), robot(), flat);
+  SolverOptions exact_options;
+  exact_options.exact_hessian = true;
+  Solver exact(nlp, exact_options);
+  Solver lbfgs(nlp, SolverOptions{});
+  Eigen::VectorXd x0(nlp.num_variables());
+  for (const Eigen::Vector3d& task : {Eigen::Vector3d(-1.5, 0.0, 0.0), Eigen::Vector3d(0.9, 0.4, -0.3)}) {
+    nlp.set_task(scenario_task(terrain::TerrainKind::kFlat, task, {}));
+    nlp.heuristic(x0);
+    const SolveResult r = exact.solve(x0);
+    EXPECT_EQ(r.status, SolveStatus::kConverged) << task.transpose();
+    EXPECT_EQ(r.ipopt_status, 0) << "Ipopt's Solve_Succeeded, task " << task.transpose();
+    EXPECT_LE(r.max_violation, 1e-4);
+    const SolveResult q = lbfgs.solve(x0);
+    EXPECT_LE(r.cost, q.cost + 1e-6) << task.transpose();
+  }
 }
 
 // An options file that picks the Hessian behind exact_hessian's back is refused, naming the file.

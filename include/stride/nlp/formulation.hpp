@@ -22,6 +22,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "stride/terrain/height_map.hpp"
@@ -187,9 +188,22 @@ class Formulation {
   // One weighted cost term and (if grad) its gradient, added into grad.
   double cost_term(int term, const double* x, double* grad);
 
+  // The costs' Hessian in closed form (the integrals' second derivatives, switch times
+  // included), as cost_hessian_entries() triplets in a fixed order: structure once, values per
+  // point. A pair may appear more than once (the entries add up), each in the lower triangle.
+  int cost_hessian_entries() const;
+  void cost_hessian_structure(int* rows, int* cols) const;
+  void cost_hessian_values(const double* x, double* values);
+
   void constraints(const double* x, double* g);
   void jacobian_structure(int* rows, int* cols) const;
   void jacobian_values(const double* x, double* values);
+  // The same for the row units (row_units) whose first row is marked in row_mask (m entries); the
+  // values of the other rows are left as they were. For differencing the Jacobian in a few
+  // columns (fd_hessian.hpp): only the units that hold them need evaluating.
+  void jacobian_rows(const double* x, double* values, const std::uint8_t* row_mask);
+  // The rows evaluated together, in row order: (first row, count); they tile 0..m.
+  std::vector<std::pair<int, int>> row_units() const;
 
   // The scaling the solver should work in (Ipopt's user-scaling: scaled = scale * unscaled): forces
   // in units of the robot's weight over 4 and their rates over a tenth of a second, dynamics rows in

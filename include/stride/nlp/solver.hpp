@@ -28,7 +28,8 @@ struct SolverOptions {
   bool exact_hessian = false;
   // With costs: a feasibility solve, the costs from its solution, then feasibility again from
   // there (solver.cpp says why), sharing max_iter; the last phase gets polish_iterations of them.
-  // Ignored with exact_hessian (one costed run).
+  // With exact_hessian: the feasibility solve by L-BFGS, then the costs with the exact Hessian
+  // (false: one costed run with it from the start).
   bool two_phase = true;
   int polish_iterations = 15;
   // Stop at the first iterate feasible to constraint_tol, with the costs off: the projection of a
