@@ -48,11 +48,10 @@ int bench_nlp(const Args& args) {
   const bool json = args.flag_set("json");
   const std::string low_rank = args.get_choice("low-rank", {"extended", "sherman-morrison"});
   const bool extended = low_rank == "extended";
-  const std::string hessian = args.get_choice("hessian", {"limited-memory", "exact", "exact-costed"});
-  // exact-costed: the exact Hessian for the rows with costs only (L-BFGS without), one table with
-  // both treatments where each is measured.
-  auto exact_for = [&](terrain::TerrainKind, bool costs) {
-    return hessian == "exact" || (hessian == "exact-costed" && costs);
+  const std::string hessian = args.get_choice("hessian", {"auto", "limited-memory", "exact"});
+  // auto: per row as stride plan chooses (nlp::costed_solve_uses_exact_hessian).
+  auto exact_for = [&](terrain::TerrainKind env, bool costs) {
+    return hessian == "auto" ? costs && nlp::costed_solve_uses_exact_hessian(env) : hessian == "exact";
   };
   const std::string options_file = args.has("ipopt-options") ? args.get("ipopt-options") : "";
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
@@ -63,10 +62,7 @@ int bench_nlp(const Args& args) {
       for (bool costs : {false, true}) {
         nlp::ProblemSpec spec = e == 0 ? nlp::flat_spec() : nlp::pallet_spec(env);
         spec.variant = variant;
-        if (costs) {
-          spec.costs = nlp::default_costs();
-          if (e == 0) spec.costs.edge = 0.0;
-        }
+        if (costs) spec.costs = nlp::scenario_spec(env, true).costs;
         const terrain::HeightMap map(env, pallet);
         nlp::Formulation problem(spec, robot, map);
         problem.set_task(e == 0 ? nlp::scenario_task(env, {-1.0, 0.2, 0.2}, pallet)
@@ -119,10 +115,7 @@ int bench_nlp(const Args& args) {
   for (int c = 0; c < 2 && tasks > 0; ++c) {
     const terrain::HeightMap flat;
     nlp::ProblemSpec spec = nlp::flat_spec();
-    if (c == 1) {
-      spec.costs = nlp::default_costs();
-      spec.costs.edge = 0.0;
-    }
+    if (c == 1) spec.costs = nlp::scenario_spec(terrain::TerrainKind::kFlat, true).costs;
     nlp::Formulation problem(spec, robot, flat);
     nlp::SolverOptions whole;
     whole.low_rank_extended = extended;

@@ -107,7 +107,7 @@ int verb_plan(int argc, char** argv) {
       .option("projection-cost", "W", "learned: weight of the costs in the projection (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
-      .option("hessian", "KIND", "limited-memory (L-BFGS) or exact (colored finite differences of the analytic constraint gradients, the costs' Hessian in closed form; after an L-BFGS feasibility phase; see README)", "limited-memory")
+      .option("hessian", "KIND", "auto (exact for a costed solve on flat ground, else L-BFGS), limited-memory (L-BFGS) or exact (colored finite differences of the analytic constraint gradients, the costs' Hessian in closed form; after an L-BFGS feasibility phase; see README)", "auto")
       .option("ipopt-options", "FILE", "an Ipopt options file read after stride's settings (none by default)")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .flag("fix-phases", "do not optimize the phase durations")
@@ -154,7 +154,10 @@ int verb_plan(int argc, char** argv) {
   // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
   options.project_only = learned && !args.flag_set("refine");
-  options.exact_hessian = args.get_choice("hessian", {"limited-memory", "exact"}) == "exact";
+  const std::string hessian = args.get_choice("hessian", {"auto", "limited-memory", "exact"});
+  options.exact_hessian = hessian == "auto" ? spec.costs.any() && !options.project_only &&
+                                                  nlp::costed_solve_uses_exact_hessian(spec.env)
+                                            : hessian == "exact";
   options.proximity_weight = args.get_double("proximity", 0.0, 1e6);
   options.projection_cost_weight = args.has("projection-cost") ? args.get_double("projection-cost", 0.0, 1e6)
                                                                : nlp::projection_cost_weight(spec.env);

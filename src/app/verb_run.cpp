@@ -323,6 +323,7 @@ int run(const Args& args) {
     } else {
       problem.heuristic(x0);
     }
+    options.exact_hessian = nlp::costed_solve_uses_exact_hessian(problem.spec().env) && !options.project_only;
     nlp::Solver solver(problem, options);
     plan_result = solver.solve(x0);
     if (!json) {

@@ -126,6 +126,9 @@ struct GenConfig {
   }
 };
 
+// The Hessian of a costed solve as stride plan takes it (nlp::costed_solve_uses_exact_hessian).
+bool exact_hessian_for(const GenConfig& c) { return !c.project && nlp::costed_solve_uses_exact_hessian(c.env); }
+
 // What else shapes an outcome: the costs, the solver's settings, the pallet pose.
 std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   const nlp::CostWeights& w = spec.costs;
@@ -134,7 +137,12 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
                       w.swing_height, w.derivative_weight, w.edge_sigma, o.constraint_tol, o.tol,
                       static_cast<double>(o.polish_iterations), o.two_phase ? 1.0 : 0.0, o.time_limit_s,
                       c.pallet.x, c.pallet.y, c.pallet.yaw};
-  const std::uint64_t h = learn::fnv1a(v, sizeof v);
+  std::uint64_t h = learn::fnv1a(v, sizeof v);
+  // Mixed only when on, so that the hashes of the data made before they existed stay valid.
+  if (w.swing_velocity > 0 || exact_hessian_for(c)) {
+    const double more[] = {static_cast<double>(h), w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0};
+    h = learn::fnv1a(more, sizeof more);
+  }
   return h == 0 ? 1 : h;
 }
 
@@ -182,6 +190,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     options.project_only = c.project;
     options.proximity_weight = c.proximity;
     options.projection_cost_weight = c.projection_cost;
+    options.exact_hessian = exact_hessian_for(c);
     nlp::Solver solver(p.nlp, options);
     learn::DatasetWriter writer(path, header_for(c, p.nlp));
     Eigen::VectorXd x0(p.nlp.num_variables());

@@ -413,6 +413,18 @@ struct Formulation::Impl {
   void eval_rows(const double* x, double* g, double* jac);
 
   // ---- costs ----
+  // f(a, b, t0, t1, fa, fb) for both halves of every swing: the segment from node a to node b
+  // over the fractions fa..fb of the phase between time slots t0 and t1.
+  template <class F>
+  void each_swing_half(F&& f) const {
+    for (int foot = 0; foot < kNumFeet; ++foot) {
+      for (const Phase& ph : phases[foot]) {
+        if (ph.stance) continue;
+        f(ph.prev, ph.foot_node, ph.t0, ph.t1, 0.0, 0.5);
+        f(ph.foot_node, ph.next, ph.t0, ph.t1, 0.5, 1.0);
+      }
+    }
+  }
   double cost_term(int term, double* grad);
   // The costs' Hessian as triplets in a fixed order (entries may repeat; each pair once, either
   // triangle, the diagonal once); rows/cols/values may be null (count only, or values only).
@@ -976,6 +988,13 @@ double Formulation::Impl::cost_term(int term, double* grad) {
         }
       }
       break;
+    case 6:
+      if (w.swing_velocity > 0) {
+        each_swing_half([&](int a, int b, int t0, int t1, double fa, double fb) {
+          for (int d = 0; d < 3; ++d) integral(a, b, d, t0, t1, fa, fb, 1, 0.0, w.swing_velocity);
+        });
+      }
+      break;
     case 5:
       if (w.swing_height > 0) {
         for (int f = 0; f < kNumFeet; ++f) {
@@ -1067,6 +1086,11 @@ int Formulation::Impl::cost_hessian(int* rows, int* cols, double* values) const 
         }
       }
     }
+  }
+  if (w.swing_velocity > 0) {
+    each_swing_half([&](int a, int b, int t0, int t1, double fa, double fb) {
+      for (int d = 0; d < 3; ++d) integral(a, b, d, t0, t1, fa, fb, 1, 0.0, w.swing_velocity);
+    });
   }
   if (w.edge > 0) {
     // The Gaussian edge penalty's 2 x 2 Hessian per foothold by central differences of its
@@ -1382,12 +1406,12 @@ void Formulation::cost_hessian_values(const double* x, double* values) {
   impl_->cost_hessian(nullptr, nullptr, values);
 }
 
-int Formulation::num_cost_terms() const { return 6; }
+int Formulation::num_cost_terms() const { return 7; }
 
 std::string Formulation::cost_term_name(int term) const {
-  static const char* names[] = {"base_z_velocity", "base_angular_velocity", "force",
-                                "normal_force",    "edge",                  "swing_height"};
-  return term >= 0 && term < 6 ? names[term] : "unknown";
+  static const char* names[] = {"base_z_velocity", "base_angular_velocity", "force",         "normal_force",
+                                "edge",            "swing_height",          "swing_velocity"};
+  return term >= 0 && term < 7 ? names[term] : "unknown";
 }
 
 double Formulation::cost_term(int term, const double* x, double* grad) {

@@ -29,10 +29,15 @@ ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs) {
   ProblemSpec spec = env == terrain::TerrainKind::kFlat ? flat_spec() : pallet_spec(env);
   if (costs) {
     spec.costs = default_costs();
-    if (env == terrain::TerrainKind::kFlat) spec.costs.edge = 0.0;
+    if (env == terrain::TerrainKind::kFlat) {
+      spec.costs.edge = 0.0;
+      spec.costs.swing_velocity = kFlatSwingVelocityWeight;
+    }
   }
   return spec;
 }
+
+bool costed_solve_uses_exact_hessian(terrain::TerrainKind env) { return env == terrain::TerrainKind::kFlat; }
 
 double pallet_goal_u(terrain::TerrainKind env) {
   return env == terrain::TerrainKind::kDoublePallet ? 0.25 : 0.0;

@@ -499,6 +499,11 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
       (!s.nlp.spec().costs.any() || project)) {
     r.status = SolveStatus::kConverged;  // a feasibility problem is solved when it is feasible
   }
+  // The exact route's budget ran out on a feasible plan (the cheapest it saw): converged in the
+  // sense of L-BFGS's phases, whose last is a feasibility solve (ipopt_status keeps Ipopt's word).
+  if (exact_after_feasible && r.status == SolveStatus::kMaxIter && r.max_violation <= s.options.constraint_tol) {
+    r.status = SolveStatus::kConverged;
+  }
   double fmax = 0.0;
   const double T = s.nlp.spec().horizon;
   for (int k = 0; k <= 1000; ++k) {

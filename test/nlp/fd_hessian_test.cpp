@@ -165,6 +165,15 @@ TEST(FdHessianTest, CostedFlatSolveWithTheExactHessianReachesAnOptimum) {
     EXPECT_EQ(r.status, SolveStatus::kConverged) << task.transpose();
     EXPECT_EQ(r.ipopt_status, 0) << "Ipopt's Solve_Succeeded, task " << task.transpose();
     EXPECT_LE(r.max_violation, 1e-4);
+    // The swing-velocity cost holds the feet to walkable speeds (without it the optimum of
+    // -1.5,0,0 swung a foot at 8.8 m/s between the kinematic-box nodes).
+    double vmax = 0.0;
+    const double dt = 0.005;
+    for (double t = dt; t <= nlp.spec().horizon; t += dt) {
+      const State a = nlp.sample(r.x.data(), t - dt), b = nlp.sample(r.x.data(), t);
+      for (int f = 0; f < kNumFeet; ++f) vmax = std::max(vmax, (b.foot[f] - a.foot[f]).norm() / dt);
+    }
+    EXPECT_LT(vmax, 3.5) << "m/s, task " << task.transpose();
     const SolveResult q = lbfgs.solve(x0);
     EXPECT_LE(r.cost, q.cost + 1e-6) << task.transpose();
   }

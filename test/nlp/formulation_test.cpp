@@ -122,6 +122,7 @@ TEST_P(FormulationDerivativeTest, JacobianAndGradientsMatchFiniteDifferences) {
   spec.steps = 8;
   spec.variant = static_cast<Variant>(variant_index);
   spec.costs = default_costs();
+  spec.costs.swing_velocity = 0.01;  // off by default on the pallets; every term is checked
   const terrain::HeightMap map(env, {0.6, 0.1, 0.2}, 0.03);
   Formulation nlp(spec, robot(), map);
   Task task;

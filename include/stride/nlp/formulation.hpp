@@ -70,11 +70,12 @@ struct CostWeights {
   double normal_force = 0.0;     // int ((f_z - f_des)^2 + wd fdot_z^2) over stances
   double edge = 0.0;             // sum over footholds of the Gaussian step-edge penalty
   double swing_height = 0.0;     // sum over apexes of (z - mean neighbouring stance z - c)^2
+  double swing_velocity = 0.0;   // int over swings of (|pdot|^2 + wd |pddot|^2) of the foot
   double derivative_weight = 0.05;  // wd, for all integral costs
   double edge_sigma = 0.03;         // m
   bool any() const {
     return base_z_velocity > 0 || base_angular_velocity > 0 || force > 0 || normal_force > 0 ||
-           edge > 0 || swing_height > 0;
+           edge > 0 || swing_height > 0 || swing_velocity > 0;
   }
 };
 

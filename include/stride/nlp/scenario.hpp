@@ -23,8 +23,29 @@ Task scenario_task(terrain::TerrainKind env, const Eigen::Vector3d& xyyaw,
                    const terrain::PalletPose& pallet);
 
 // The problem `stride plan` solves for env: the flat trot or the pallet walk, full variant, with
-// the default costs (no edge cost on flat ground, which has no edges) or none.
+// the default costs (on flat ground no edge cost, which has no edges, and the swing-velocity cost
+// below) or none.
 ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs);
+
+// Flat ground's weight of the swing feet's velocity cost (CostWeights::swing_velocity). Nothing
+// else in the costs or the constraints depends on a swing foot's path between the kinematic-box
+// nodes (every 0.1 s), and the exact Hessian's Newton steps wander along that freedom: the optimum
+// of task -1.5,0,0 swung its feet at up to 8.8 m/s (L-BFGS's plan 4.7) and the walk tripped a knee's
+// velocity limit. With 1e-3: 2.1-2.4 m/s, the plan's cost 11.55 -> 11.63 (the new term included),
+// the same iterations (8 tasks: 27-51); 1e-4: 3.1 m/s; 1e-2: 2.1-2.5 m/s. The pallets keep 0
+// (their plans, the learned initializers' data and the tests of them stay as they were).
+inline constexpr double kFlatSwingVelocityWeight = 1e-3;
+
+// Whether the costed solve for env takes the exact Hessian (SolverOptions::exact_hessian, after an
+// L-BFGS feasibility phase) unless told otherwise (stride plan, run and bench nlp: --hessian).
+// Measured from the heuristic, 8 tasks each (stride plan, the full variant): flat ground 27-51
+// iterations, 0.6-1.2 s, every one Ipopt-optimal at costs 11.2-12.0, against L-BFGS's 88-100
+// iterations, 1.2-1.6 s and costs 11.9-65 (four of the eight above 13); on the pallets the exact
+// Newton steps need inertia corrections all along (the smoothed edges and the edge cost are far
+// from convex) and most runs end at 100 iterations after 4-6 s, so L-BFGS stays there.
+// Projections of a learned guess take L-BFGS everywhere (exact: median 6 instead of 5 iterations,
+// 3 times the time, single pallet).
+bool costed_solve_uses_exact_hessian(terrain::TerrainKind env);
 
 // The weight of the costs beside the distance when a learned guess for env is projected
 // (SolverOptions::projection_cost_weight; stride plan, run and train eval take it): 0.03 on flat
