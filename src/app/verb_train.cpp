@@ -139,8 +139,9 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
                       c.pallet.x, c.pallet.y, c.pallet.yaw};
   std::uint64_t h = learn::fnv1a(v, sizeof v);
   // Mixed only when on, so that the hashes of the data made before they existed stay valid.
-  if (w.swing_velocity > 0 || exact_hessian_for(c)) {
-    const double more[] = {static_cast<double>(h), w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0};
+  if (w.swing_velocity > 0 || exact_hessian_for(c) || nlp::kSolverSettingsRevision > 0) {
+    const double more[] = {static_cast<double>(h), w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0,
+                           static_cast<double>(nlp::kSolverSettingsRevision)};
     h = learn::fnv1a(more, sizeof more);
   }
   return h == 0 ? 1 : h;

@@ -405,24 +405,23 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // same outliers; 1e-2 and 5e-2 gave less (31 %, 31 % single), 1e-1 none, and pushing the
   // variable bounds as well changed nothing.
   o.SetStringValue("mu_strategy", project ? "monotone" : "adaptive");
-  // Projections: no MC64 permutation in MUMPS's analysis (Ipopt's default 7 lets MUMPS choose; it
-  // chose 5, a weighted matching). The analysis runs at the start of every Ipopt run (see
-  // Impl::optimize) and the matching was most of it: CPU time 25-30 -> 6-7 ms on the single
-  // pallet, the same iteration counts; a projection takes 5-10 iterations, so this is a fifth of
-  // a learned plan. The costed solve keeps the default: its plans come out of an iteration budget,
-  // so they move with rounding, and with the matching off the flat -1.5,0,0 plan tripped LF_KFE's
-  // velocity limit when walked (run_test TracksAnOptimizedFlatGroundTrotToTheGoal).
-  o.SetIntegerValue("mumps_permuting_scaling", project ? 0 : 7);
+  // No MC64 permutation in MUMPS's analysis (Ipopt's default 7 lets MUMPS choose; it chose 5, a
+  // weighted matching), and zero constraint multipliers at the start instead of Ipopt's
+  // least-squares estimate (one factorization less before the first iteration). The analysis
+  // runs at the start of every Ipopt run (see Impl::optimize) and the matching was most of it:
+  // CPU time 25-30 -> 6-7 ms on the single pallet. Projections (5-10 iterations, where this was a
+  // fifth of a learned plan): the same iteration counts on 200 held-out tasks each, median plan
+  // 80 -> 70 ms single, 89 -> 79 double, 54 -> 47 flat. Costed solves (bench nlp): first
+  // iteration / mean 1.6x flat and 1.6x on the pallets instead of 3.2x and 3.4x; flat ground's
+  // exact route 30 -> 22 iterations (0.61 -> 0.45 s); 200 held-out double-pallet tasks from the
+  // heuristic: converged 81 -> 80.5 %, outliers 19 -> 19.5 %, median cost 9.15 -> 9.53 (an
+  // L-BFGS costed solve ends on its iteration budget, so single plans move either way). Before
+  // flat ground's costed solve took the exact Hessian, its L-BFGS plan for -1.5,0,0 moved from
+  // cost 11.8 to 15.4 with these settings and its walk tripped a knee's velocity limit; the exact
+  // route ends at an Ipopt optimum (11.63 -> 11.68: to its tolerance), which the tracking test walks.
+  o.SetIntegerValue("mumps_permuting_scaling", 0);
   o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
-  // Projections start with zero constraint multipliers instead of Ipopt's least-squares estimate
-  // (one more factorization before the first iteration): on 200 held-out tasks each the same
-  // iteration counts (within 5: single 74.5 -> 75 %, double 44 -> 43.5 %, flat 77 %), median
-  // plan 80 -> 70 ms single, 89 -> 79 double, 54 -> 47 flat (the other core busy). For the costed
-  // solve as well (with mumps_permuting_scaling 0) the first iteration would be 1.6x the mean flat
-  // and 1.9x on the pallets (bench nlp) instead of 2.6x and 3.3-3.6x, the same mean cost over 20 flat
-  // tasks; but the plan for -1.5,0,0 moved from cost 11.8 to 15.4 and its walk tripped RF_KFE's
-  // velocity limit (the costed solve ends on its iteration budget, so single plans move).
-  o.SetNumericValue("constr_mult_init_max", project ? 0.0 : 1e3);
+  o.SetNumericValue("constr_mult_init_max", 0.0);
   for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
   for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);
   a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);

@@ -18,6 +18,11 @@ const char* status_name(SolveStatus status);
 // Every Ipopt ApplicationReturnStatus (by its integer value) to one of the four.
 SolveStatus map_ipopt_status(int ipopt_status);
 
+// Raised whenever a change of the solver's own Ipopt settings changes its outcomes; stride train's
+// data hash mixes it, so outcomes made under other settings are not resumed into or merged with
+// new ones. 1: every solve starts with zero constraint multipliers and no MC64 matching.
+inline constexpr int kSolverSettingsRevision = 1;
+
 struct SolverOptions {
   int max_iter = 100;
   double constraint_tol = 1e-4;  // max violation accepted as converged
