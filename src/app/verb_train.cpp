@@ -138,12 +138,12 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
                       static_cast<double>(o.polish_iterations), o.two_phase ? 1.0 : 0.0, o.time_limit_s,
                       c.pallet.x, c.pallet.y, c.pallet.yaw};
   std::uint64_t h = learn::fnv1a(v, sizeof v);
-  // Mixed only when on, so that the hashes of the data made before they existed stay valid.
-  if (w.swing_velocity > 0 || exact_hessian_for(c) || nlp::kSolverSettingsRevision > 0) {
-    const double more[] = {static_cast<double>(h), w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0,
-                           static_cast<double>(nlp::kSolverSettingsRevision)};
-    h = learn::fnv1a(more, sizeof more);
-  }
+  // Added later: the swing-velocity weight, the exact Hessian and the solver's settings revision
+  // (nlp::kSolverSettingsRevision, 1 since they were added, so every earlier hash differs: data
+  // made under the earlier settings are not resumed into or merged with new ones).
+  const double more[] = {w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0,
+                         static_cast<double>(nlp::kSolverSettingsRevision)};
+  h = learn::fnv1a(more, sizeof more, h);
   return h == 0 ? 1 : h;
 }
 

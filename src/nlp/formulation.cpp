@@ -426,8 +426,8 @@ struct Formulation::Impl {
     }
   }
   double cost_term(int term, double* grad);
-  // The costs' Hessian as triplets in a fixed order (entries may repeat; each pair once, either
-  // triangle, the diagonal once); rows/cols/values may be null (count only, or values only).
+  // The costs' Hessian as lower-triangle triplets (row >= col) in a fixed order; a pair may repeat
+  // (the entries add up); rows/cols/values may be null (count only, or values only).
   int cost_hessian(int* rows, int* cols, double* values) const;
 };
 
@@ -1431,16 +1431,23 @@ void Formulation::jacobian_values(const double* x, double* values) {
 }
 
 void Formulation::jacobian_rows(const double* x, double* values, const std::uint8_t* row_mask) {
+  struct Reset {
+    const std::uint8_t*& mask;
+    ~Reset() { mask = nullptr; }
+  } reset{impl_->row_mask};
   impl_->row_mask = row_mask;
   impl_->eval_rows(x, nullptr, values);
-  impl_->row_mask = nullptr;
 }
 
 std::vector<std::pair<int, int>> Formulation::row_units() const {
   std::vector<std::pair<int, int>> units;
   const std::vector<Block>& b = impl_->blocks;
+  // The row counts eval_rows gives each begin() of a block: dynamics (one side of a node),
+  // kinematic box, base clearance, terrain, swing clearance, friction, force hull.
   const int sizes[7] = {6, 3, 1, 1, 2, 4, 5};
+  if (b.size() != 7) throw std::logic_error("nlp: row_units knows 7 constraint blocks");
   for (int i = 0; i < 7; ++i) {
+    if (b[i].count % sizes[i] != 0) throw std::logic_error("nlp: row_units: block " + b[i].name + " is not whole units");
     for (int r = b[i].first; r < b[i].first + b[i].count; r += sizes[i]) units.emplace_back(r, sizes[i]);
   }
   return units;

@@ -300,7 +300,8 @@ struct Solver::Impl {
   // adaptive) needs the rebuild. MUMPS's symbolic analysis is redone on every Ipopt run all the
   // same (Ipopt 3.11 resets its linear solver's structure flag on every initialization: print
   // level 7 shows MUMPS-1 at the start of each run).
-  // The same for a change of Hessian (exact_hessian: L-BFGS for feasibility, then exact).
+  // The same for a change of Hessian (exact_hessian: L-BFGS for feasibility, then exact). The
+  // key leaves out the mu strategy: for a given Solver (fixed options) each key has one.
   std::optional<std::pair<bool, bool>> built_for;  // (projection, exact Hessian); empty: nothing built
   Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, bool projection,
                                           bool exact = false) {
@@ -308,7 +309,8 @@ struct Solver::Impl {
     const bool same = built_for == kind;
     Ipopt::OptionsList& o = *app->Options();
     o.SetStringValue("warm_start_same_structure", same ? "yes" : "no");
-    o.SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");  // free (constructor)
+    // (the constructor made sure no options file holds this option)
+    o.SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");
     built_for = kind;
     return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
   }
@@ -418,7 +420,8 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // L-BFGS costed solve ends on its iteration budget, so single plans move either way). Before
   // flat ground's costed solve took the exact Hessian, its L-BFGS plan for -1.5,0,0 moved from
   // cost 11.8 to 15.4 with these settings and its walk tripped a knee's velocity limit; the exact
-  // route ends at an Ipopt optimum (11.63 -> 11.68: to its tolerance), which the tracking test walks.
+  // route's plan, where Ipopt converges, is a local optimum (11.63 -> 11.68: another one, or its
+  // tolerance), which the tracking test walks.
   o.SetIntegerValue("mumps_permuting_scaling", 0);
   o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
   o.SetNumericValue("constr_mult_init_max", 0.0);
@@ -441,7 +444,12 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // their first 40 iterations heavily regularized (lg(rg) 4-6: the Lagrangian's Hessian is far
   // from convex there) before they converged (flat: 54 iterations, 2.5 s, against 15 + 18 now).
   Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project, exact && !exact_after_feasible);
-  if (exact_after_feasible && a.iterations() < s.options.max_iter) {
+  // The Newton phase only from a feasible point with time and iterations left (otherwise the
+  // result is phase 1's, and its status says why).
+  bool exact_ran = false;
+  if (exact_after_feasible && a.iterations() < s.options.max_iter && !a.timed_out() &&
+      s.nlp.max_violation(a.x().data()) <= s.options.constraint_tol) {
+    exact_ran = true;
     a.x0() = a.x();
     a.set_phase(true);
     a.keep_if_best(a.x());
@@ -498,9 +506,12 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
       (!s.nlp.spec().costs.any() || project)) {
     r.status = SolveStatus::kConverged;  // a feasibility problem is solved when it is feasible
   }
-  // The exact route's budget ran out on a feasible plan (the cheapest it saw): converged in the
-  // sense of L-BFGS's phases, whose last is a feasibility solve (ipopt_status keeps Ipopt's word).
-  if (exact_after_feasible && r.status == SolveStatus::kMaxIter && r.max_violation <= s.options.constraint_tol) {
+  // The exact route's Newton phase ended short of Ipopt's optimum (its iteration budget, or an
+  // Ipopt failure) on a feasible plan, the cheapest feasible point it saw: converged, as a plan
+  // from L-BFGS's phases is (feasible, the costs reduced, not a certified optimum); ipopt_status
+  // keeps Ipopt's word. A timeout stays max_iter.
+  if (exact_ran && !a.timed_out() && r.status != SolveStatus::kConverged &&
+      r.max_violation <= s.options.constraint_tol) {
     r.status = SolveStatus::kConverged;
   }
   double fmax = 0.0;

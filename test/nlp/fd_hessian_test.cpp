@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <random>
 
@@ -24,8 +25,10 @@ const RobotParams& robot() {
 // points (heuristic plus noise), random multipliers and directions: every entry the pattern
 // misses, or any mis-assigned group, shows as a difference.
 // lambda_scale 0 checks the costs' part alone (entries many orders below the constraints',
-// row by row); 1 the whole Lagrangian (against the largest row).
-void check_products(terrain::TerrainKind env, double lambda_scale) {
+// row by row); 1 the whole Lagrangian (against the largest row). The objective is cost_weight
+// times the costs, plus (proximity) a random positive diagonal's 1/2 sum d_i (x_i - c_i)^2, the
+// projection's form.
+void check_products(terrain::TerrainKind env, double lambda_scale, double cost_weight = 1.0, bool proximity = false) {
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   const terrain::HeightMap map(env, pallet);
   Formulation nlp(scenario_spec(env, true), robot(), map);
@@ -53,16 +56,20 @@ void check_products(terrain::TerrainKind env, double lambda_scale) {
       v[i] = nlp.x_lower()[i] == nlp.x_upper()[i] ? 0.0 : normal(rng);
     }
     for (int i = 0; i < m; ++i) lambda[i] = lambda_scale * normal(rng);
+    Eigen::VectorXd diagonal = Eigen::VectorXd::Zero(n), centre = x;
+    if (proximity) {
+      for (int i = 0; i < n; ++i) diagonal[i] = std::exp(normal(rng));
+    }
     auto grad_lagrangian = [&](const Eigen::VectorXd& at) {
       Eigen::VectorXd g(n);
       nlp.cost_gradient(at.data(), g.data());
-      g *= sigma;
+      g = sigma * (cost_weight * g + diagonal.cwiseProduct(at - centre));
       nlp.jacobian_values(at.data(), jv.data());
       for (int k = 0; k < nnz; ++k) g[jc[k]] += lambda[jr[k]] * jv[k];
       return g;
     };
     std::vector<double> values(hessian.nonzeros());
-    hessian.values(x.data(), sigma, lambda.data(), 1.0, nullptr, values.data());
+    hessian.values(x.data(), sigma, lambda.data(), cost_weight, proximity ? diagonal.data() : nullptr, values.data());
     Eigen::VectorXd hv = Eigen::VectorXd::Zero(n);
     for (int k = 0; k < hessian.nonzeros(); ++k) {
       const int i = hessian.rows()[k], j = hessian.cols()[k];
@@ -131,6 +138,12 @@ TEST(FdHessianTest, ProductsMatchDirectionalDifferencesPallet) {
 TEST(FdHessianTest, CostPartMatchesRowByRow) {
   check_products(terrain::TerrainKind::kFlat, 0.0);
   check_products(terrain::TerrainKind::kSinglePallet, 0.0);
+}
+
+// The projection's objective: a share of the costs and the proximity diagonal.
+TEST(FdHessianTest, ProjectionObjectiveMatches) {
+  check_products(terrain::TerrainKind::kSinglePallet, 0.0, 0.03, true);
+  check_products(terrain::TerrainKind::kFlat, 1.0, 0.1, true);
 }
 
 // Ipopt with the exact Hessian solves the flat feasibility problem from the heuristic.

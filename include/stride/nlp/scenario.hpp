@@ -37,7 +37,8 @@ ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs);
 inline constexpr double kFlatSwingVelocityWeight = 1e-3;
 
 // Whether the costed solve for env takes the exact Hessian (SolverOptions::exact_hessian, after an
-// L-BFGS feasibility phase) unless told otherwise (stride plan, run and bench nlp: --hessian).
+// L-BFGS feasibility phase): stride run always, stride plan and bench nlp unless told otherwise
+// (--hessian), train gen and eval for their costed solves.
 // Measured from the heuristic, 8 tasks each (stride plan, the full variant): flat ground 27-51
 // iterations, 0.6-1.2 s, every one Ipopt-optimal at costs 11.2-12.0, against L-BFGS's 88-100
 // iterations, 1.2-1.6 s and costs 11.9-65 (four of the eight above 13); on the pallets the exact
