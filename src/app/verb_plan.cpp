@@ -219,6 +219,7 @@ int verb_plan(int argc, char** argv) {
         .field("constraints", problem.num_constraints())
         .field("jacobian_nonzeros", problem.jacobian_nonzeros())
         .field("init", init)
+        .field("hessian", options.exact_hessian ? "exact" : "limited-memory")
         .field("init_ms", init_ms)
         .field("init_violation", init_violation);
     w.key("init_violation_by_block").begin_object();
@@ -257,7 +258,8 @@ int verb_plan(int argc, char** argv) {
                 env_name.c_str(), nlp::gait_name(spec.gait), spec.steps, spec.horizon,
                 nlp::variant_name(spec.variant), spec.costs.any() ? " with costs" : "",
                 problem.num_variables(), problem.num_constraints());
-    std::printf("init %s in %.3f ms, violation %.2e\n", init.c_str(), init_ms, init_violation);
+    std::printf("init %s in %.3f ms, violation %.2e; %s Hessian\n", init.c_str(), init_ms, init_violation,
+                options.exact_hessian ? "exact" : "limited-memory (L-BFGS)");
     std::printf("%s after %d iterations in %.1f ms (first %.1f ms, mean %.2f ms); cost %.4g, "
                 "max violation %.2e, max force %.0f N\n",
                 nlp::status_name(r.status), r.iterations, r.solve_ms, r.first_iter_ms,

@@ -97,6 +97,7 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
                                  "/trot_flat.bin --json");
   EXPECT_EQ(json_value(plan.out, "init"), "learned") << plan.out;
   EXPECT_EQ(json_value(plan.out, "status"), "converged") << plan.out;
+  EXPECT_EQ(json_value(plan.out, "hessian"), "limited-memory") << "a projection takes L-BFGS: " << plan.out;
   EXPECT_EQ(plan.exit_code, 0);
   {
     // The result's violation per constraint block and of the bounds, all within the tolerance.
@@ -123,6 +124,20 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
 
 // Algorithm 1 on a tiny flat run: heuristic data, fit, re-optimization from the net, refit with
 // cycle 0's threshold; rerunning resumes (everything is there: nothing is solved or fitted again).
+// --hessian auto: the exact Hessian for a costed solve on flat ground, L-BFGS on the pallets and
+// without costs; the choice is in the JSON.
+TEST(PlanTest, HessianAutoPicksExactForCostedFlatSolvesOnly) {
+  const Output flat = run_stride("plan --env flat --task -1.0,0.2,0.2 --json");
+  EXPECT_EQ(json_value(flat.out, "hessian"), "exact") << flat.out;
+  EXPECT_EQ(json_value(flat.out, "status"), "converged") << flat.out;
+  const Output lbfgs = run_stride("plan --env flat --task -1.0,0.2,0.2 --hessian limited-memory --iters 5 --json");
+  EXPECT_EQ(json_value(lbfgs.out, "hessian"), "limited-memory") << lbfgs.out;
+  const Output feasibility = run_stride("plan --env flat --task -1.0,0.2,0.2 --no-costs --json");
+  EXPECT_EQ(json_value(feasibility.out, "hessian"), "limited-memory") << feasibility.out;
+  const Output pallet = run_stride("plan --env single_pallet --task -1.0,0.2,0.2 --iters 5 --json");
+  EXPECT_EQ(json_value(pallet.out, "hessian"), "limited-memory") << pallet.out;
+}
+
 TEST(TrainTest, CycleRunsAlgorithmOneAndResumes) {
   const std::string dir = temp_dir("cycle");
   const std::string cmd = "train cycle --env flat --dir " + dir +
