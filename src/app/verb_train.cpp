@@ -144,6 +144,11 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   const double more[] = {w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0,
                          static_cast<double>(nlp::kSolverSettingsRevision)};
   h = learn::fnv1a(more, sizeof more, h);
+  // A projection's variable scaling (only projections: the heuristic's outcomes stay valid).
+  if (c.project) {
+    const std::array<double, nlp::kNumCategories> scale = nlp::projection_scale(c.env);
+    h = learn::fnv1a(scale.data(), sizeof scale, h);
+  }
   return h == 0 ? 1 : h;
 }
 

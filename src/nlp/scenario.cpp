@@ -12,6 +12,11 @@ double projection_cost_weight(terrain::TerrainKind env) {
   return env == terrain::TerrainKind::kSinglePallet ? 0.1 : 0.03;
 }
 
+std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env) {
+  if (env == terrain::TerrainKind::kFlat) return {1.0, 1.0, 2.0, 3.0, 10.0};
+  return {1.0, 0.3, 2.0, 2.0, 10.0};
+}
+
 namespace {
 
 void check(const char* what, double v, double lo, double hi) {

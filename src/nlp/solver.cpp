@@ -13,6 +13,7 @@
 
 #include "stride/core/clock.hpp"
 #include "stride/nlp/fd_hessian.hpp"
+#include "stride/nlp/scenario.hpp"
 
 namespace stride::nlp {
 
@@ -136,6 +137,8 @@ class Adapter : public Ipopt::TNLP {
     obj_scaling = obj_scaling_;
     use_x_scaling = use_g_scaling = true;
     nlp_.scaling(x_scaling, g_scaling);
+    // A projection's own variable scaling (SolverOptions::projection_scale), the proximity's too.
+    if (proximity_weight_ > 0.0) std::copy_n(x_scale_.data(), n, x_scaling);
     return true;
   }
   void set_obj_scaling(double s) { obj_scaling_ = s; }
@@ -175,13 +178,16 @@ class Adapter : public Ipopt::TNLP {
   }
   // Projection objective: the scaled squared distance from the starting point (0: off) plus
   // cost_weight times the problem's costs.
-  void set_proximity(double weight, double cost_weight) {
+  // scale: per variable category, times Formulation::scaling (the projection's scaled units).
+  void set_proximity(double weight, double cost_weight, const std::array<double, kNumCategories>& scale) {
     proximity_weight_ = weight;
     proximity_cost_weight_ = cost_weight;
     if (weight > 0.0 && x_scale_.size() != x0_.size()) {
       x_scale_.resize(x0_.size());
       std::vector<double> gs(nlp_.num_constraints());
       nlp_.scaling(x_scale_.data(), gs.data());
+      const std::vector<VariableCategory>& category = nlp_.variable_categories();
+      for (Eigen::Index i = 0; i < x_scale_.size(); ++i) x_scale_[i] *= scale[static_cast<int>(category[i])];
     }
   }
   bool eval_g(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
@@ -294,6 +300,7 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
   std::unique_ptr<FdHessian> hessian;  // exact_hessian only
+  std::array<double, kNumCategories> projection_scale{};  // options' or the environment's
   // Ipopt builds its algorithm objects (the mu strategy among them) on OptimizeTNLP;
   // ReOptimizeTNLP with warm_start_same_structure keeps them for a re-solve of the same problem
   // (the pattern never changes); a change of solve kind (projection: monotone mu; otherwise
@@ -341,6 +348,15 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
+  s.projection_scale = options.projection_scale.value_or(projection_scale(nlp.spec().env));
+  for (int c = 0; c < kNumCategories; ++c) {
+    const double k = s.projection_scale[c];
+    if (!std::isfinite(k) || k <= 0.0) {
+      throw std::invalid_argument(std::string("nlp: projection_scale for ") +
+                                  category_name(static_cast<VariableCategory>(c)) + " is " +
+                                  std::to_string(k) + "; allowed: a finite number > 0");
+    }
+  }
   if (!options.ipopt_options_file.empty()) {
     std::ifstream probe(options.ipopt_options_file);
     if (!probe) {
@@ -427,7 +443,8 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   o.SetNumericValue("constr_mult_init_max", 0.0);
   for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
   for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);
-  a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);
+  a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight,
+                  s.projection_scale);
   a.start_clock();
   Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);
   // Phase 1: feasibility only (no objective), which the limited-memory method solves in a few

@@ -114,6 +114,64 @@ TEST(SolverTest, OptionsFileOverridesThePerSolveSettings) {
   EXPECT_GT((x_other - x_plain).lpNorm<Eigen::Infinity>(), 1e-6);
 }
 
+// A projection's scaling per variable category prices a change of that category: scaled up
+// (here the forces, 5 times), the projection of the heuristic guess repairs the dynamics with
+// smaller force changes and larger changes elsewhere. Costed solves do not use it.
+TEST(SolverTest, ProjectionScaleKeepsAPricierCategoryNearerTheGuess) {
+  FlatStart start;
+  Formulation& nlp = start.nlp;
+  const Eigen::VectorXd& x0 = start.x0;
+  const std::vector<VariableCategory>& category = nlp.variable_categories();
+  // The largest change of the forces (N) and of everything else (m, rad, s) from the guess.
+  auto changes = [&](const Eigen::VectorXd& x) {
+    double force = 0.0, other = 0.0;
+    for (int i = 0; i < nlp.num_variables(); ++i) {
+      double& c = category[i] == VariableCategory::kForce ? force : other;
+      c = std::max(c, std::abs(x[i] - x0[i]));
+    }
+    return std::pair{force, other};
+  };
+  SolverOptions options;
+  options.project_only = true;
+  options.projection_scale = std::array<double, kNumCategories>{1.0, 1.0, 1.0, 1.0, 1.0};
+  Solver plain(nlp, options);
+  const SolveResult& a = plain.solve(x0);
+  ASSERT_EQ(a.status, SolveStatus::kConverged);
+  const auto [force_plain, other_plain] = changes(a.x);
+  (*options.projection_scale)[static_cast<int>(VariableCategory::kForce)] = 5.0;
+  Solver pricier(nlp, options);
+  const SolveResult& b = pricier.solve(x0);
+  ASSERT_EQ(b.status, SolveStatus::kConverged);
+  const auto [force_pricier, other_pricier] = changes(b.x);
+  EXPECT_LT(force_pricier, 0.5 * force_plain) << force_plain << " N";
+  EXPECT_GT(other_pricier, other_plain);
+  // Not a projection: the scale is not used, the costed solve is the same.
+  SolverOptions costed;
+  costed.max_iter = 5;
+  Solver costed_plain(nlp, costed);
+  const Eigen::VectorXd x_costed = costed_plain.solve(x0).x;
+  costed.projection_scale = std::array<double, kNumCategories>{5.0, 5.0, 5.0, 5.0, 5.0};
+  Solver costed_scaled(nlp, costed);
+  EXPECT_LE((costed_scaled.solve(x0).x - x_costed).lpNorm<Eigen::Infinity>(), 1e-12);
+}
+
+// A scale that is not a finite positive number is an error naming the category.
+TEST(SolverTest, RejectsABadProjectionScale) {
+  FlatStart start;
+  SolverOptions options;
+  for (double bad : {0.0, -1.0, std::nan("")}) {
+    std::array<double, kNumCategories> scale{1.0, 1.0, 1.0, 1.0, 1.0};
+    scale[static_cast<int>(VariableCategory::kTiming)] = bad;
+    options.projection_scale = scale;
+    try {
+      Solver solver(start.nlp, options);
+      ADD_FAILURE() << "no error for " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("projection_scale for timing"), std::string::npos) << e.what();
+    }
+  }
+}
+
 // A Solver re-used for another task (Ipopt re-optimizes with its structures kept) plans exactly
 // what a fresh one plans: nothing of the previous solve (quasi-Newton pairs, multipliers,
 // MUMPS's pivots) carries over.

@@ -5,7 +5,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,6 +59,12 @@ struct SolverOptions {
   // the double pallet, 0.1 on the single pallet, against 0.3 before); proximity 3, 5, 20 or 30
   // instead of 10 was worse. stride train gen keeps 0.3 for its data (weights/README.md).
   double projection_cost_weight = 0.1;
+  // The projection's variable scaling per category (base linear, base angular, feet, forces,
+  // switch times), factors on Formulation::scaling: Ipopt's scaled units, in which both the
+  // proximity's distance and the L-BFGS start (a multiple of the identity) are measured, so a
+  // larger factor makes that category dearer to move. Empty: nlp::projection_scale(env)
+  // (scenario.hpp, with the measurements). Costed solves keep Formulation::scaling.
+  std::optional<std::array<double, kNumCategories>> projection_scale;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
   // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
   // false, Ipopt's default "sherman-morrison" (a factorization of the diagonal part and 2 x
