@@ -425,6 +425,14 @@ struct Formulation::Impl {
       }
     }
   }
+  // A foothold the task fixes (the first stance of each foot: the feet start where they stand).
+  // The edge cost leaves it out: no plan can move it, and near a step it made a start close to the
+  // edge look like a poor plan (single pallet: 6-8 cm off the edge, edge cost 5-11, cost above
+  // the filter threshold whatever the initializer).
+  bool fixed_xy(int id) const {
+    const int vx = slot(id, 0), vy = slot(id, 1);
+    return vx >= 0 && vy >= 0 && xl[vx] == xu[vx] && xl[vy] == xu[vy];
+  }
   double cost_term(int term, double* grad);
   // The costs' Hessian as lower-triangle triplets (row >= col) in a fixed order; a pair may repeat
   // (the entries add up); rows/cols/values may be null (count only, or values only).
@@ -978,6 +986,7 @@ double Formulation::Impl::cost_term(int term, double* grad) {
     case 4:
       if (w.edge > 0) {
         for (int id : stance_nodes) {
+          if (fixed_xy(id)) continue;
           const Eigen::Vector3d q = value(id);
           Eigen::Vector2d gr;
           total += w.edge * map.edge_penalty(q.x(), q.y(), w.edge_sigma, grad ? &gr : nullptr);
@@ -1098,7 +1107,7 @@ int Formulation::Impl::cost_hessian(int* rows, int* cols, double* values) const 
     for (int id : stance_nodes) {
       const Eigen::Vector3d q = value(id);
       Eigen::Matrix2d hxy = Eigen::Matrix2d::Zero();
-      if (values) {
+      if (values && !fixed_xy(id)) {
         const double e = 1e-5;
         for (int c = 0; c < 2; ++c) {
           Eigen::Vector2d gp, gm;

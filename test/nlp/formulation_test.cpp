@@ -4,10 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
 #include "stride/config/board.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/terrain/height_map.hpp"
 
 namespace stride::nlp {
 namespace {
@@ -135,6 +138,60 @@ TEST_P(FormulationDerivativeTest, JacobianAndGradientsMatchFiniteDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(AllEnvsAndVariants, FormulationDerivativeTest,
                          ::testing::Combine(::testing::Values(0, 1, 2), ::testing::Values(0, 1, 2)));
+
+// The step-edge cost counts the footholds a plan chooses, not the ones the task fixes (the first
+// stance of each foot): moving a fixed foothold onto an edge leaves it unchanged, moving a free
+// one there raises it.
+TEST(FormulationTest, EdgeCostLeavesOutTheFootholdsTheTaskFixes) {
+  const terrain::PalletPose pallet{};
+  const terrain::HeightMap map(terrain::TerrainKind::kSinglePallet, pallet);
+  const ProblemSpec spec = scenario_spec(terrain::TerrainKind::kSinglePallet, true);
+  ASSERT_GT(spec.costs.edge, 0.0);
+  Formulation nlp(spec, robot(), map);
+  nlp.set_task(scenario_task(terrain::TerrainKind::kSinglePallet, {-1.0, 0.0, 0.0}, pallet));
+  Eigen::VectorXd x(nlp.num_variables());
+  nlp.heuristic(x);
+  int edge = -1;
+  for (int t = 0; t < nlp.num_cost_terms(); ++t) {
+    if (nlp.cost_term_name(t) == "edge") edge = t;
+  }
+  ASSERT_GE(edge, 0);
+  // The footholds' x, y slots: fixed (bounds equal) or free; pairs in layout order.
+  std::vector<int> fixed;
+  const std::vector<VariableCategory>& category = nlp.variable_categories();
+  for (int i = 0; i + 1 < nlp.num_variables(); ++i) {
+    if (category[i] != VariableCategory::kFoot || category[i + 1] != VariableCategory::kFoot) continue;
+    const bool fx = nlp.x_lower()[i] == nlp.x_upper()[i], fy = nlp.x_lower()[i + 1] == nlp.x_upper()[i + 1];
+    if (fx && fy) fixed.push_back(i);
+  }
+  ASSERT_EQ(fixed.size(), 4u);  // one per foot
+  const double base = nlp.cost_term(edge, x.data(), nullptr);
+  // A point on the pallet's near edge, on the line y = 0.
+  double edge_x = 0.0, nearest = 1e9;
+  for (double u = -1.0; u <= 1.0; u += 0.001) {
+    const double d = map.edge_distance(u, 0.0);
+    if (d < nearest) {
+      nearest = d;
+      edge_x = u;
+    }
+  }
+  ASSERT_LT(nearest, 1e-3);
+  auto moved_to_edge = [&](int i) {
+    Eigen::VectorXd y = x;
+    y[i] = edge_x;
+    y[i + 1] = 0.0;
+    return nlp.cost_term(edge, y.data(), nullptr);
+  };
+  for (int i : fixed) EXPECT_DOUBLE_EQ(moved_to_edge(i), base) << "fixed foothold at variable " << i;
+  // Every free foothold counts (the swing apexes, the same category, do not: some pairs stay).
+  int raised = 0;
+  for (int i = 0; i + 1 < nlp.num_variables(); i += 1) {
+    if (category[i] != VariableCategory::kFoot || category[i + 1] != VariableCategory::kFoot) continue;
+    if (std::find(fixed.begin(), fixed.end(), i) != fixed.end()) continue;
+    if (moved_to_edge(i) > base + 10.0) ++raised;
+  }
+  EXPECT_GE(raised, spec.steps);  // one foothold per step at least
+}
 
 }  // namespace
 }  // namespace stride::nlp

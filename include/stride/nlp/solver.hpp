@@ -20,10 +20,12 @@ const char* status_name(SolveStatus status);
 // Every Ipopt ApplicationReturnStatus (by its integer value) to one of the four.
 SolveStatus map_ipopt_status(int ipopt_status);
 
-// Raised whenever a change of the solver's own Ipopt settings changes its outcomes; stride train's
-// data hash mixes it, so outcomes made under other settings are not resumed into or merged with
-// new ones. 1: every solve starts with zero constraint multipliers and no MC64 matching.
-inline constexpr int kSolverSettingsRevision = 1;
+// Raised whenever a change of the solver's own Ipopt settings, or of how a cost is counted,
+// changes its outcomes; stride train's data hash mixes it, so outcomes made under other settings
+// are not resumed into or merged with new ones. 1: every solve starts with zero constraint
+// multipliers and no MC64 matching. 2: the edge cost leaves out the footholds the task fixes (the
+// same plans, lower costs where a foot starts near an edge).
+inline constexpr int kSolverSettingsRevision = 2;
 
 struct SolverOptions {
   int max_iter = 100;
