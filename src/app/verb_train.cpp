@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -129,6 +130,11 @@ struct GenConfig {
 // The Hessian of a costed solve as stride plan takes it (nlp::costed_solve_uses_exact_hessian).
 bool exact_hessian_for(const GenConfig& c) { return !c.project && nlp::costed_solve_uses_exact_hessian(c.env); }
 
+// A projection's variable scaling as stride plan takes it; what gen_worker sets and the hash mixes.
+std::array<double, nlp::kNumCategories> projection_scale_for(const GenConfig& c) {
+  return nlp::projection_scale(c.env);
+}
+
 // What else shapes an outcome: the costs, the solver's settings, the pallet pose.
 std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   const nlp::CostWeights& w = spec.costs;
@@ -146,7 +152,7 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   h = learn::fnv1a(more, sizeof more, h);
   // A projection's variable scaling (only projections: the heuristic's outcomes stay valid).
   if (c.project) {
-    const std::array<double, nlp::kNumCategories> scale = nlp::projection_scale(c.env);
+    const std::array<double, nlp::kNumCategories> scale = projection_scale_for(c);
     h = learn::fnv1a(scale.data(), sizeof scale, h);
   }
   return h == 0 ? 1 : h;
@@ -197,6 +203,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     options.proximity_weight = c.proximity;
     options.projection_cost_weight = c.projection_cost;
     options.exact_hessian = exact_hessian_for(c);
+    options.projection_scale = projection_scale_for(c);
     nlp::Solver solver(p.nlp, options);
     learn::DatasetWriter writer(path, header_for(c, p.nlp));
     Eigen::VectorXd x0(p.nlp.num_variables());
@@ -376,6 +383,13 @@ std::vector<learn::Record> read_all(const std::vector<std::string>& paths, learn
                  h.env != header->env) {
         throw std::runtime_error(f + ": another problem than the first file's (env " + h.env + ", " +
                                  std::to_string(h.variables) + " variables)");
+      } else if (h.config_hash != header->config_hash && h.init == header->init) {
+        // The same kind of run under other costs or solver settings (an older stride): its costs
+        // are not comparable with the first file's under one threshold.
+        std::fprintf(stderr,
+                     "stride train: warning: %s was made under another configuration than %s"
+                     " (%s): its costs and the threshold may not compare\n",
+                     f.c_str(), paths.front().c_str(), learn::describe_difference(*header, h).c_str());
       }
       for (learn::Record& r : recs) {
         // The same task twice (a run given twice, or overlapping shards): keep the first.
@@ -754,7 +768,8 @@ int train_cycle(int argc, char** argv) {
     g.iters = l == 0 ? nh : nt;
     g.weights = l == 0 ? "" : dir + "/cycle" + std::to_string(l) + ".bin";
     // From the learned guess: its projection with the costs at full weight beside the distance
-    // (lower costs than the heuristic's solve, measured, in 15-45 iterations); from the heuristic
+    // (lower costs than the heuristic's solve, measured, in 15-45 iterations; measured before the
+    // projections took nlp::projection_scale, which they now do here too); from the heuristic
     // the full costed solve.
     g.project = l > 0;
     g.proximity = cycle_proximity;

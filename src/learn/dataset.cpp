@@ -85,19 +85,6 @@ DatasetHeader decode_header(const std::vector<char>& b, const std::string& path)
   return h;
 }
 
-std::string describe_difference(const DatasetHeader& a, const DatasetHeader& b) {
-  if (a.env != b.env) return "env '" + a.env + "' vs '" + b.env + "'";
-  if (a.init != b.init) return "init '" + a.init + "' vs '" + b.init + "'";
-  if (a.seed != b.seed) return "seed " + std::to_string(a.seed) + " vs " + std::to_string(b.seed);
-  if (a.variables != b.variables) {
-    return "variables " + std::to_string(a.variables) + " vs " + std::to_string(b.variables);
-  }
-  if (a.trace_length != b.trace_length) {
-    return "iterations " + std::to_string(a.trace_length - 1) + " vs " + std::to_string(b.trace_length - 1);
-  }
-  if (a.layout_hash != b.layout_hash) return "layout hash (another NLP layout)";
-  return "configuration (costs, solver settings or pallet pose)";
-}
 
 std::uint64_t splitmix(std::uint64_t& s) {
   std::uint64_t z = (s += 0x9e3779b97f4a7c15ull);
@@ -111,6 +98,21 @@ double uniform(std::uint64_t& s, double lo, double hi) {
 }
 
 }  // namespace
+
+std::string describe_difference(const DatasetHeader& a, const DatasetHeader& b) {
+  if (a.env != b.env) return "env '" + a.env + "' vs '" + b.env + "'";
+  if (a.init != b.init) return "init '" + a.init + "' vs '" + b.init + "'";
+  if (a.seed != b.seed) return "seed " + std::to_string(a.seed) + " vs " + std::to_string(b.seed);
+  if (a.variables != b.variables) {
+    return "variables " + std::to_string(a.variables) + " vs " + std::to_string(b.variables);
+  }
+  if (a.trace_length != b.trace_length) {
+    return "iterations " + std::to_string(a.trace_length - 1) + " vs " +
+           std::to_string(b.trace_length - 1);
+  }
+  if (a.layout_hash != b.layout_hash) return "layout hash (another NLP layout)";
+  return "configuration (costs, solver settings or pallet pose)";
+}
 
 DatasetWriter::DatasetWriter(const std::string& path, const DatasetHeader& header)
     : path_(path), header_(header), buffer_(record_size(header)) {

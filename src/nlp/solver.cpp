@@ -6,6 +6,7 @@
 #include <IpTNLP.hpp>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <limits>
 #include <optional>
@@ -137,7 +138,7 @@ class Adapter : public Ipopt::TNLP {
     obj_scaling = obj_scaling_;
     use_x_scaling = use_g_scaling = true;
     nlp_.scaling(x_scaling, g_scaling);
-    // A projection's own variable scaling (SolverOptions::projection_scale), the proximity's too.
+    // A projection's own variable scaling (SolverOptions::projection_scale): the proximity's.
     if (proximity_weight_ > 0.0) std::copy_n(x_scale_.data(), n, x_scaling);
     return true;
   }
@@ -178,17 +179,19 @@ class Adapter : public Ipopt::TNLP {
   }
   // Projection objective: the scaled squared distance from the starting point (0: off) plus
   // cost_weight times the problem's costs.
-  // scale: per variable category, times Formulation::scaling (the projection's scaled units).
-  void set_proximity(double weight, double cost_weight, const std::array<double, kNumCategories>& scale) {
+  void set_proximity(double weight, double cost_weight) {
     proximity_weight_ = weight;
     proximity_cost_weight_ = cost_weight;
-    if (weight > 0.0 && x_scale_.size() != x0_.size()) {
-      x_scale_.resize(x0_.size());
-      std::vector<double> gs(nlp_.num_constraints());
-      nlp_.scaling(x_scale_.data(), gs.data());
-      const std::vector<VariableCategory>& category = nlp_.variable_categories();
-      for (Eigen::Index i = 0; i < x_scale_.size(); ++i) x_scale_[i] *= scale[static_cast<int>(category[i])];
-    }
+  }
+  // A projection's variable scaling: Formulation::scaling times the factor of each variable's
+  // category (SolverOptions::projection_scale). Set once, when the Solver is built.
+  void set_projection_scale(const std::array<double, kNumCategories>& scale) {
+    const int n = nlp_.num_variables();
+    x_scale_.resize(n);
+    std::vector<double> gs(nlp_.num_constraints());
+    nlp_.scaling(x_scale_.data(), gs.data());
+    const std::vector<VariableCategory>& category = nlp_.variable_categories();
+    for (int i = 0; i < n; ++i) x_scale_[i] *= scale[static_cast<int>(category[i])];
   }
   bool eval_g(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Index m, Ipopt::Number* g) override {
     nlp_.constraints(x, g);
@@ -300,7 +303,6 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
   std::unique_ptr<FdHessian> hessian;  // exact_hessian only
-  std::array<double, kNumCategories> projection_scale{};  // options' or the environment's
   // Ipopt builds its algorithm objects (the mu strategy among them) on OptimizeTNLP;
   // ReOptimizeTNLP with warm_start_same_structure keeps them for a re-solve of the same problem
   // (the pattern never changes); a change of solve kind (projection: monotone mu; otherwise
@@ -348,13 +350,15 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
-  s.projection_scale = options.projection_scale.value_or(projection_scale(nlp.spec().env));
+  const std::array<double, kNumCategories> scale =
+      options.projection_scale.value_or(projection_scale(nlp.spec().env));
   for (int c = 0; c < kNumCategories; ++c) {
-    const double k = s.projection_scale[c];
-    if (!std::isfinite(k) || k <= 0.0) {
-      throw std::invalid_argument(std::string("nlp: projection_scale for ") +
-                                  category_name(static_cast<VariableCategory>(c)) + " is " +
-                                  std::to_string(k) + "; allowed: a finite number > 0");
+    if (!std::isfinite(scale[c]) || scale[c] <= 0.0) {
+      char what[160];
+      std::snprintf(what, sizeof what,
+                    "nlp: projection_scale for %s is %g; allowed: a finite number > 0",
+                    category_name(static_cast<VariableCategory>(c)), scale[c]);
+      throw std::invalid_argument(what);
     }
   }
   if (!options.ipopt_options_file.empty()) {
@@ -389,6 +393,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   }
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
+  s.adapter->set_projection_scale(scale);
   if (options.exact_hessian) {
     s.hessian = std::make_unique<FdHessian>(nlp);
     s.adapter->set_hessian(s.hessian.get());
@@ -400,6 +405,11 @@ Solver::~Solver() = default;
 
 const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   Impl& s = *impl_;
+  if (x0.size() != s.nlp.num_variables()) {
+    throw std::invalid_argument("nlp: a start point of " + std::to_string(x0.size()) +
+                                " values for a problem of " +
+                                std::to_string(s.nlp.num_variables()) + " variables");
+  }
   Adapter& a = *s.adapter;
   Ipopt::OptionsList& o = *s.app->Options();
   const bool costs = s.nlp.spec().costs.any();
@@ -443,8 +453,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   o.SetNumericValue("constr_mult_init_max", 0.0);
   for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
   for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);
-  a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight,
-                  s.projection_scale);
+  a.set_proximity(project ? s.options.proximity_weight : 0.0, s.options.projection_cost_weight);
   a.start_clock();
   Ipopt::SmartPtr<Ipopt::TNLP> tnlp = Ipopt::GetRawPtr(s.adapter);
   // Phase 1: feasibility only (no objective), which the limited-memory method solves in a few

@@ -183,9 +183,10 @@ TEST(FormulationTest, EdgeCostLeavesOutTheFootholdsTheTaskFixes) {
     return nlp.cost_term(edge, y.data(), nullptr);
   };
   for (int i : fixed) EXPECT_DOUBLE_EQ(moved_to_edge(i), base) << "fixed foothold at variable " << i;
-  // Every free foothold counts (the swing apexes, the same category, do not: some pairs stay).
+  // Free footholds count: moving one onto the edge raises the cost (every adjacent pair of foot
+  // variables is tried; swing apexes and the mixed pairs leave it, so only a floor is checked).
   int raised = 0;
-  for (int i = 0; i + 1 < nlp.num_variables(); i += 1) {
+  for (int i = 0; i + 1 < nlp.num_variables(); ++i) {
     if (category[i] != VariableCategory::kFoot || category[i + 1] != VariableCategory::kFoot) continue;
     if (std::find(fixed.begin(), fixed.end(), i) != fixed.end()) continue;
     if (moved_to_edge(i) > base + 10.0) ++raised;

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <random>
 
 #include "stride/config/board.hpp"
@@ -145,21 +146,35 @@ TEST(SolverTest, ProjectionScaleKeepsAPricierCategoryNearerTheGuess) {
   const auto [force_pricier, other_pricier] = changes(b.x);
   EXPECT_LT(force_pricier, 0.5 * force_plain) << force_plain << " N";
   EXPECT_GT(other_pricier, other_plain);
-  // Not a projection: the scale is not used, the costed solve is the same.
+  // Not a projection: the scale is not used, a costed solve is the same.
+  const terrain::HeightMap flat;
+  Formulation with_costs(scenario_spec(terrain::TerrainKind::kFlat, true), robot(), flat);
+  ASSERT_TRUE(with_costs.spec().costs.any());
+  with_costs.set_task(scenario_task(terrain::TerrainKind::kFlat, {-1.0, 0.2, 0.1}, {}));
+  Eigen::VectorXd guess(with_costs.num_variables());
+  with_costs.heuristic(guess);
   SolverOptions costed;
-  costed.max_iter = 5;
-  Solver costed_plain(nlp, costed);
-  const Eigen::VectorXd x_costed = costed_plain.solve(x0).x;
+  costed.max_iter = 12;
+  Solver costed_plain(with_costs, costed);
+  const Eigen::VectorXd x_costed = costed_plain.solve(guess).x;
   costed.projection_scale = std::array<double, kNumCategories>{5.0, 5.0, 5.0, 5.0, 5.0};
-  Solver costed_scaled(nlp, costed);
-  EXPECT_LE((costed_scaled.solve(x0).x - x_costed).lpNorm<Eigen::Infinity>(), 1e-12);
+  Solver costed_scaled(with_costs, costed);
+  EXPECT_LE((costed_scaled.solve(guess).x - x_costed).lpNorm<Eigen::Infinity>(), 1e-12);
+}
+
+// A start point of the wrong size is an error, not a read past the end.
+TEST(SolverTest, RejectsAStartOfTheWrongSize) {
+  FlatStart start;
+  Solver solver(start.nlp, SolverOptions{});
+  const Eigen::VectorXd short_start = start.x0.head(start.x0.size() - 1);
+  EXPECT_THROW(solver.solve(short_start), std::invalid_argument);
 }
 
 // A scale that is not a finite positive number is an error naming the category.
 TEST(SolverTest, RejectsABadProjectionScale) {
   FlatStart start;
   SolverOptions options;
-  for (double bad : {0.0, -1.0, std::nan("")}) {
+  for (double bad : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
     std::array<double, kNumCategories> scale{1.0, 1.0, 1.0, 1.0, 1.0};
     scale[static_cast<int>(VariableCategory::kTiming)] = bad;
     options.projection_scale = scale;

@@ -68,6 +68,10 @@ class DatasetWriter {
 
 // Reads a dataset file; a torn last record is ignored. Throws naming the file on a bad header.
 std::vector<Record> read_dataset(const std::string& path, DatasetHeader* header = nullptr);
+
+// What differs between two runs' headers, in words (env, init, seed, variables, iterations, the
+// layout hash or else the configuration hash), for messages.
+std::string describe_difference(const DatasetHeader& a, const DatasetHeader& b);
 // Every dataset file (*.bin) in a directory, or the file itself, in name order.
 std::vector<std::string> dataset_files(const std::string& path);
 

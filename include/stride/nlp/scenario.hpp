@@ -61,16 +61,17 @@ bool costed_solve_uses_exact_hessian(terrain::TerrainKind env);
 double projection_cost_weight(terrain::TerrainKind env);
 
 // The variable scaling a projection of a learned guess for env takes (SolverOptions::
-// projection_scale, factors per category on Formulation::scaling: base linear, base angular,
-// feet, forces, switch times): flat ground 1, 1, 2, 3, 10; the pallets 1, 0.3, 2, 2, 10. With
-// Formulation::scaling alone the guesses' first Newton steps were cut to 0.3-0.5 of their length
-// by the fraction-to-boundary rule on the kinematic box's rows (the guesses' feet sit at its
-// front and back faces, as the optimal plans' do, and the steps that repaired the dynamics moved
-// them 1-3.5 cm through), and the iterates then closed in slowly. Chosen on tasks of another
-// seed (2002, 100 per environment, shipped nets), converged within 5 iterations: single pallet
-// 0.91 at 1, 1, 2, 3, 10 and 0.94 at 1, 0.3, 2, 2, 10; double pallet 0.67 and 0.90; flat ground
-// 0.99 and 0.94. Dearer forces or base alone (3) took more iterations, cheaper forces (0.3) many
-// more. The 200 held-out tasks of seed 1001: README.
+// projection_scale, factors per category on Formulation::scaling: base linear and base angular
+// (node values and rates), feet (footholds and swing apexes), forces, switch times): flat ground
+// 1, 1, 2, 3, 10; the pallets 1, 0.3, 2, 2, 10. With Formulation::scaling alone the guesses'
+// first Newton steps were cut to 0.2-0.55 of their length by the fraction-to-boundary rule on the
+// kinematic box's rows (the guesses' feet sit at its front and back faces, as the optimal plans'
+// do, and the steps that repaired the dynamics moved them 1-5.6 cm through), and the iterates then
+// closed in slowly. Chosen on tasks of another seed (2002, 100 per environment, shipped nets),
+// converged within 5 iterations: single pallet 0.91 at 1, 1, 2, 3, 10 and 0.94 at 1, 0.3, 2, 2,
+// 10; double pallet 0.67 and 0.90; flat ground 0.99 and 0.94. Dearer forces or base alone (3)
+// took more iterations, cheaper forces (0.3) many more. The 200 held-out tasks of seed 1001:
+// README. stride train's projections (gen --mode project, cycle) take it too.
 std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 
 // The goal's position along the pallet's x, in the pallet frame.

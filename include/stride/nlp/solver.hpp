@@ -47,7 +47,8 @@ struct SolverOptions {
   // good guess (the learned initializer's) onto the constraints. Overrides two_phase.
   bool project_only = false;
   // The projection's objective: proximity_weight/2 times the squared distance from the guess in
-  // the solver's scaled units (forces in quarter weights), so the projection is the nearest
+  // the projection's scaled units (Formulation::scaling, forces in quarter weights, times
+  // projection_scale's factors below), so the projection is the nearest
   // feasible point and keeps what the guess got right; 0: no objective (any feasible point).
   double proximity_weight = 10.0;
   // Plus this times the problem's costs: the distance alone lets the projection slide a foothold
@@ -61,8 +62,9 @@ struct SolverOptions {
   // the double pallet, 0.1 on the single pallet, against 0.3 before); proximity 3, 5, 20 or 30
   // instead of 10 was worse. stride train gen keeps 0.3 for its data (weights/README.md).
   double projection_cost_weight = 0.1;
-  // The projection's variable scaling per category (base linear, base angular, feet, forces,
-  // switch times), factors on Formulation::scaling: Ipopt's scaled units, in which both the
+  // The projection's variable scaling per category (base linear and base angular: node values
+  // and rates; feet: footholds and swing apexes; forces; switch times), factors on
+  // Formulation::scaling: Ipopt's scaled units, in which both the
   // proximity's distance and the L-BFGS start (a multiple of the identity) are measured, so a
   // larger factor makes that category dearer to move. Empty: nlp::projection_scale(env)
   // (scenario.hpp, with the measurements). Costed solves keep Formulation::scaling.
