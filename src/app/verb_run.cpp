@@ -125,6 +125,8 @@ struct Sample {
   double base[7];  // position, quaternion xyzw (simulator truth; NaN on the robot)
   double q[core::kNumJoints], qd[core::kNumJoints], tau[core::kNumJoints];
   std::uint8_t state;
+  // Each leg's contact phase in the whole-body controller (ContactPhase; 255: not in WBC).
+  std::uint8_t phase[model::kNumFeet];
 };
 
 struct Stage {
@@ -468,6 +470,10 @@ int run(const Args& args) {
             s.tau[j] = js.tau[j];
           }
           s.state = static_cast<std::uint8_t>(controller.state());
+          const bool in_wbc = controller.state() == ControlState::kWbc;
+          for (int leg = 0; leg < model::kNumFeet; ++leg) {
+            s.phase[leg] = in_wbc ? static_cast<std::uint8_t>(behaviour.contact_phase(leg)) : 255;
+          }
         }
         allocs_in_loop += scope.count();
         frees_in_loop += scope.deallocation_count();
@@ -526,14 +532,28 @@ int run(const Args& args) {
         std::fprintf(csv, ",%s%.*s", kind, static_cast<int>(name.size()), name.data());
       }
     }
-    std::fprintf(csv, ",state\n");
+    // Then each leg's contact phase in the whole-body controller: stance, swing, late (a planned
+    // touchdown without ground: reaching down for it), or - outside WBC.
+    std::fprintf(csv, ",state");
+    for (auto leg : core::kLegNames) {
+      std::fprintf(csv, ",phase_%.*s", static_cast<int>(leg.size()), leg.data());
+    }
+    std::fprintf(csv, "\n");
     for (const Sample& s : samples) {
       std::fprintf(csv, "%.4f", s.t);
       for (double b : s.base) std::fprintf(csv, ",%.6f", b);
       for (double v : s.q) std::fprintf(csv, ",%.6f", v);
       for (double v : s.qd) std::fprintf(csv, ",%.6f", v);
       for (double v : s.tau) std::fprintf(csv, ",%.4f", v);
-      std::fprintf(csv, ",%s\n", to_string(static_cast<ControlState>(s.state)));
+      std::fprintf(csv, ",%s", to_string(static_cast<ControlState>(s.state)));
+      for (std::uint8_t ph : s.phase) {
+        const char* name = "-";
+        if (ph == static_cast<std::uint8_t>(ContactPhase::kStance)) name = "stance";
+        if (ph == static_cast<std::uint8_t>(ContactPhase::kSwing)) name = "swing";
+        if (ph == static_cast<std::uint8_t>(ContactPhase::kLate)) name = "late";
+        std::fprintf(csv, ",%s", name);
+      }
+      std::fprintf(csv, "\n");
     }
     std::fclose(csv);
   }

@@ -5,13 +5,16 @@
 #include "stride_cli.hpp"
 #include <sys/wait.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <regex>
+#include <set>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -164,6 +167,28 @@ TEST(WbcScenarioTest, TrotsInPlaceForTenSecondsWithinThreeCentimetres) {
   EXPECT_NE(o.out.find("\"stance_feet\": 2"), std::string::npos) << o.out;
   EXPECT_NE(o.out.find("\"stance_feet\": 4"), std::string::npos);
   expect_clean_loop(o);
+  // run.csv logs each leg's contact phase: "-" outside WBC, and every leg swings and stands.
+  std::istringstream csv(read_file(json_value(o.out, "log_dir") + "/run.csv"));
+  std::string line;
+  ASSERT_TRUE(std::getline(csv, line));
+  ASSERT_NE(line.find(",state,phase_LF,phase_RF,phase_LH,phase_RH"), std::string::npos) << line;
+  std::array<std::set<std::string>, 4> seen;
+  std::set<std::string> outside;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> cells;
+    std::stringstream row(line);
+    for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
+    ASSERT_GE(cells.size(), 5u);
+    const std::string& state = cells[cells.size() - 5];
+    for (int leg = 0; leg < 4; ++leg) {
+      const std::string& phase = cells[cells.size() - 4 + leg];
+      (state == "WBC" ? seen[leg] : outside).insert(phase);
+    }
+  }
+  EXPECT_EQ(outside, std::set<std::string>{"-"});
+  for (int leg = 0; leg < 4; ++leg) {
+    EXPECT_TRUE(seen[leg].count("swing") && seen[leg].count("stance")) << "leg " << leg;
+  }
 }
 
 TEST(WbcScenarioTest, TracksAnOptimizedFlatGroundTrotToTheGoal) {

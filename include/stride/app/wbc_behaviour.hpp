@@ -64,6 +64,8 @@ class WbcBehaviour {
   std::uint64_t late_touchdowns() const { return late_; }
   std::uint64_t qp_failures() const { return qp_failures_; }
   std::uint64_t slip_ticks() const { return slip_ticks_; }  // stance-foot ticks above slip speed
+  // Each leg's contact phase after the last tick (the state machine of contacts()).
+  ContactPhase contact_phase(int leg) const { return phase_[leg]; }
 
  private:
   void reference_at(double t);
