@@ -125,8 +125,10 @@ struct Sample {
   double base[7];  // position, quaternion xyzw (simulator truth; NaN on the robot)
   double q[core::kNumJoints], qd[core::kNumJoints], tau[core::kNumJoints];
   std::uint8_t state;
-  // Each leg's contact phase in the whole-body controller (ContactPhase; 255: not in WBC).
+  // Each leg's contact phase in the whole-body controller (ContactPhase; 255: not in WBC) and
+  // the contact force it planned for the foot (world, N; zero in swing and outside WBC).
   std::uint8_t phase[model::kNumFeet];
+  float force[model::kNumFeet][3];
 };
 
 struct Stage {
@@ -473,6 +475,9 @@ int run(const Args& args) {
           const bool in_wbc = controller.state() == ControlState::kWbc;
           for (int leg = 0; leg < model::kNumFeet; ++leg) {
             s.phase[leg] = in_wbc ? static_cast<std::uint8_t>(behaviour.contact_phase(leg)) : 255;
+            for (int k = 0; k < 3; ++k) {
+              s.force[leg][k] = in_wbc ? static_cast<float>(behaviour.output().force[leg][k]) : 0.0f;
+            }
           }
         }
         allocs_in_loop += scope.count();
@@ -538,6 +543,12 @@ int run(const Args& args) {
     for (auto leg : core::kLegNames) {
       std::fprintf(csv, ",phase_%.*s", static_cast<int>(leg.size()), leg.data());
     }
+    // And the contact force the controller planned for each foot (world frame, N).
+    for (auto leg : core::kLegNames) {
+      for (const char* axis : {"x", "y", "z"}) {
+        std::fprintf(csv, ",f_%.*s_%s", static_cast<int>(leg.size()), leg.data(), axis);
+      }
+    }
     std::fprintf(csv, "\n");
     for (const Sample& s : samples) {
       std::fprintf(csv, "%.4f", s.t);
@@ -553,6 +564,7 @@ int run(const Args& args) {
         if (ph == static_cast<std::uint8_t>(ContactPhase::kLate)) name = "late";
         std::fprintf(csv, ",%s", name);
       }
+      for (const auto& f : s.force) std::fprintf(csv, ",%.2f,%.2f,%.2f", f[0], f[1], f[2]);
       std::fprintf(csv, "\n");
     }
     std::fclose(csv);

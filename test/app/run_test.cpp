@@ -5,6 +5,7 @@
 #include "stride_cli.hpp"
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -171,23 +172,31 @@ TEST(WbcScenarioTest, TrotsInPlaceForTenSecondsWithinThreeCentimetres) {
   std::istringstream csv(read_file(json_value(o.out, "log_dir") + "/run.csv"));
   std::string line;
   ASSERT_TRUE(std::getline(csv, line));
-  ASSERT_NE(line.find(",state,phase_LF,phase_RF,phase_LH,phase_RH"), std::string::npos) << line;
+  ASSERT_NE(line.find(",state,phase_LF,phase_RF,phase_LH,phase_RH,f_LF_x,f_LF_y,f_LF_z"),
+            std::string::npos) << line;
   std::array<std::set<std::string>, 4> seen;
+  std::array<double, 4> max_fz{};
   std::set<std::string> outside;
   while (std::getline(csv, line)) {
     std::vector<std::string> cells;
     std::stringstream row(line);
     for (std::string c; std::getline(row, c, ',');) cells.push_back(c);
-    ASSERT_GE(cells.size(), 5u);
-    const std::string& state = cells[cells.size() - 5];
+    ASSERT_GE(cells.size(), 17u);
+    const std::size_t first_phase = cells.size() - 16;  // 4 phases, then 4 x 3 force components
+    const std::string& state = cells[first_phase - 1];
     for (int leg = 0; leg < 4; ++leg) {
-      const std::string& phase = cells[cells.size() - 4 + leg];
+      const std::string& phase = cells[first_phase + leg];
       (state == "WBC" ? seen[leg] : outside).insert(phase);
+      // The planned contact force: the foot's share of the weight in stance, none in swing.
+      const double fz = std::stod(cells[first_phase + 4 + 3 * leg + 2]);
+      if (phase == "swing") EXPECT_EQ(fz, 0.0) << line;
+      if (phase == "stance" && state == "WBC") max_fz[leg] = std::max(max_fz[leg], fz);
     }
   }
   EXPECT_EQ(outside, std::set<std::string>{"-"});
   for (int leg = 0; leg < 4; ++leg) {
     EXPECT_TRUE(seen[leg].count("swing") && seen[leg].count("stance")) << "leg " << leg;
+    EXPECT_GT(max_fz[leg], 50.0) << "leg " << leg;  // some of the robot's weight (~500 N)
   }
 }
 
