@@ -55,7 +55,14 @@ struct WbcParams {
   double kp_base_linear = 400.0, kd_base_linear = 40.0;    // 1/s^2, 1/s
   double kp_base_angular = 400.0, kd_base_angular = 40.0;
   double kp_swing = 900.0, kd_swing = 60.0;
-  double friction = 0.6;       // friction pyramid coefficient (below the simulator's 0.8)
+  // Friction pyramid coefficient (|f_x|, |f_y| <= friction f_z; the simulator's ODE pyramid has
+  // 0.8). 0.6 let the QP put a just-landed foot's force on the pyramid's corner (tangential 0.85
+  // of a normal force of 37 N, held for 70 ms) while the diagonal pair lifted off, and the foot
+  // slid at 2 m/s until a knee's velocity limit tripped (flat, -0.81,0.29,0.30, learned plan).
+  // Measured with stride run --scenario flat on two sets of 16 sampled tasks: plans from the
+  // learned initializer walk 8 / 16 and 10 / 16 at 0.4 against 4 / 16 and 6 / 16 at 0.6 (7 / 16 at
+  // 0.5, 5 / 16 at 0.3 on the first set); plans from the heuristic 3 / 16 and 9 / 16 at both.
+  double friction = 0.4;
   double min_normal_force = 5.0;   // N
   double max_normal_force = 500.0;  // N
   model::JointVector torque_limit = model::JointVector::Constant(40.0);
