@@ -301,11 +301,13 @@ int run(const Args& args) {
     const terrain::HeightMap map(terrain::TerrainKind::kFlat, no_pallet);
     // With the analytic costs: a feasibility-only plan is any point of the feasible set (it may
     // raise the base to the edge of the legs' reach); the costs make it one a robot can follow.
-    const nlp::ProblemSpec spec = nlp::scenario_spec(terrain::TerrainKind::kFlat, true);
+    nlp::ProblemSpec spec = nlp::scenario_spec(terrain::TerrainKind::kFlat, true);
     nlp::RobotParams robot = nlp::robot_params_from_board(board);
     if (args.has("box")) {
+      // The box as given, in place of the board's capped by flat ground's spec.
       const Eigen::Vector3d box = parse_triple("box", args.get("box"));
       robot.box_half = box;
+      spec.box_half_max.setZero();
     }
     nlp::Formulation problem(spec, robot, map);
     nlp::Task task;

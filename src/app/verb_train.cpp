@@ -150,6 +150,10 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   const double more[] = {w.swing_velocity, exact_hessian_for(c) ? 1.0 : 0.0,
                          static_cast<double>(nlp::kSolverSettingsRevision)};
   h = learn::fnv1a(more, sizeof more, h);
+  // A capped kinematic box (flat ground's since it was added; the pallets' hashes stay).
+  if (spec.box_half_max != Eigen::Vector3d::Zero()) {
+    h = learn::fnv1a(spec.box_half_max.data(), sizeof(double) * 3, h);
+  }
   // A projection's variable scaling (only projections: the heuristic's outcomes stay valid).
   if (c.project) {
     const std::array<double, nlp::kNumCategories> scale = projection_scale_for(c);

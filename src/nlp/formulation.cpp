@@ -162,7 +162,7 @@ ProblemSpec flat_spec() {
   // solver shortens them to 0.21 s (more stance time for the forces) and the 0.5 m steps the
   // 1.5 m task needs come out at 4-5 m/s foot speed, past the joints' velocity limits.
   s.timing_window = 0.05;
-  s.box_half_z_max = 0.04;
+  s.box_half_max = Eigen::Vector3d(0.13, 0.08, 0.04);
   return s;
 }
 
@@ -635,9 +635,10 @@ void Formulation::Impl::build() {
     int r = blocks[1].first;
     for (int k = 0; k < npts * kNumFeet; ++k) {
       for (int d = 0; d < 3; ++d, ++r) {
-        const double half = d == 2 && spec.box_half_z_max > 0.0
-                                ? std::min(robot.box_half[d], spec.box_half_z_max)
-                                : robot.box_half[d];
+        // The cap shapes where the plan puts its feet; with the footholds fixed (the heuristic's
+        // even spacing) the robot's box applies (capped, a 1.5 m task's fixed steps do not fit).
+        const bool capped = spec.box_half_max[d] > 0.0 && spec.variant != Variant::kFixFeet;
+        const double half = capped ? std::min(robot.box_half[d], spec.box_half_max[d]) : robot.box_half[d];
         gl[r] = -half;
         gu[r] = half;
       }

@@ -96,11 +96,17 @@ struct ProblemSpec {
   double stand_time = 0.3;        // all four feet down at the start and at the end, s
   double timing_window = 0.10;    // switch times within this of their nominal values, s
                                   // (flat_spec: 0.05, see there)
-  // > 0: caps the kinematic box's z half extent (robot.box_half.z()). flat_spec: 0.04, so the box
-  // fits the legs' reach (0.25 m thigh + 0.32 m shank, contact point 0.47 m below the HFE axis at
-  // the nominal stance): with +-0.12 the plan raised the CoM until stance legs 0.2 m off the hip
-  // had to be longer than 0.57 m. The pallet walks keep the robot's box (they step up and down).
-  double box_half_z_max = 0.0;
+  // Per axis, > 0: caps the kinematic box's half extent (robot.box_half). flat_spec: 0.13, 0.08,
+  // 0.04, so the box fits the legs' reach (0.25 m thigh + 0.32 m shank, contact point 0.47 m below
+  // the HFE axis at the nominal stance). z: with +-0.12 the plan raised the CoM until stance legs
+  // 0.2 m off the hip had to be longer than 0.57 m. x, y: with the robot's 0.20, 0.10 the plans put
+  // swing feet at the box's corners, up to 0.585 m from the hip; the whole-body controller's walks
+  // of them tripped knee limits (stride run --scenario flat, two sets of 16 sampled tasks, heuristic
+  // plans: 3 / 16 and 9 / 16 walk; capped at 0.13, 0.08: 12 / 16 and 14 / 16; 0.15, 0.08: 11 and
+  // 11). The pallet walks keep the robot's box (they step up and down), and so does the variant
+  // with the footholds fixed (Variant::kFixFeet: the heuristic's evenly spaced steps of a 1.5 m
+  // task do not fit the capped box; capped, it ended at 100 iterations).
+  Eigen::Vector3d box_half_max = Eigen::Vector3d::Zero();
   // The walk's footfall cycle is LH, LF, RH, RF; walk_start = k starts it at the k-th of them.
   // pallet_spec(double pallet): 1 (LF first), so that the hind feet step last (RH third from the
   // end, LH last) and reach the top box with the CoM near the goal. Starting with LH, its last step

@@ -34,9 +34,11 @@ ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs);
 // nodes (every 0.1 s), and the exact Hessian's Newton steps wander along that freedom: the optimum
 // of task -1.5,0,0 swung its feet at up to 8.8 m/s (L-BFGS's plan 4.7) and the walk tripped a knee's
 // velocity limit. With 1e-3: 2.1-2.4 m/s, the plan's cost 11.55 -> 11.63 (the new term included),
-// the same iterations (8 tasks: 27-51); 1e-4: 3.1 m/s; 1e-2: 2.1-2.5 m/s. The pallets keep 0
-// (their plans, the learned initializers' data and the tests of them stay as they were).
-inline constexpr double kFlatSwingVelocityWeight = 1e-3;
+// the same iterations (8 tasks: 27-51); 1e-4: 3.1 m/s; 1e-2: 2.1-2.5 m/s. With flat ground's
+// box capped at 0.13 / 0.08 m (ProblemSpec::box_half_max) 1e-3 let -1.5,0,0 swing a foot at
+// 3.84 m/s and 3e-3 at 3.75; 1e-2 keeps it below 3.5 (test). The pallets keep 0 (their plans, the
+// learned initializers' data and the tests of them stay as they were).
+inline constexpr double kFlatSwingVelocityWeight = 1e-2;
 
 // Whether the costed solve for env takes the exact Hessian (SolverOptions::exact_hessian, after an
 // L-BFGS feasibility phase): stride run always, stride plan and bench nlp unless told otherwise
