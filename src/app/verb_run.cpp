@@ -560,11 +560,7 @@ int run(const Args& args) {
       for (double v : s.tau) std::fprintf(csv, ",%.4f", v);
       std::fprintf(csv, ",%s", to_string(static_cast<ControlState>(s.state)));
       for (std::uint8_t ph : s.phase) {
-        const char* name = "-";
-        if (ph == static_cast<std::uint8_t>(ContactPhase::kStance)) name = "stance";
-        if (ph == static_cast<std::uint8_t>(ContactPhase::kSwing)) name = "swing";
-        if (ph == static_cast<std::uint8_t>(ContactPhase::kLate)) name = "late";
-        std::fprintf(csv, ",%s", name);
+        std::fprintf(csv, ",%s", ph == 255 ? "-" : to_string(static_cast<ContactPhase>(ph)));
       }
       for (const auto& f : s.force) std::fprintf(csv, ",%.2f,%.2f,%.2f", f[0], f[1], f[2]);
       std::fprintf(csv, "\n");

@@ -635,9 +635,11 @@ void Formulation::Impl::build() {
     int r = blocks[1].first;
     for (int k = 0; k < npts * kNumFeet; ++k) {
       for (int d = 0; d < 3; ++d, ++r) {
-        // The cap shapes where the plan puts its feet; with the footholds fixed (the heuristic's
-        // even spacing) the robot's box applies (capped, a 1.5 m task's fixed steps do not fit).
-        const bool capped = spec.box_half_max[d] > 0.0 && spec.variant != Variant::kFixFeet;
+        // The horizontal caps shape where the plan puts its feet; with the footholds fixed (the
+        // heuristic's even spacing) the robot's x, y apply (capped, a 1.5 m task's fixed steps
+        // do not fit); the height's cap holds for every variant.
+        const bool fixed_steps = d < 2 && spec.variant == Variant::kFixFeet;
+        const bool capped = spec.box_half_max[d] > 0.0 && !fixed_steps;
         const double half = capped ? std::min(robot.box_half[d], spec.box_half_max[d]) : robot.box_half[d];
         gl[r] = -half;
         gu[r] = half;

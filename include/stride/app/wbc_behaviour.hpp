@@ -38,6 +38,9 @@ struct WbcBehaviourParams {
 };
 
 enum class ContactPhase : std::uint8_t { kStance, kSwing, kLate };
+inline const char* to_string(ContactPhase p) {
+  return p == ContactPhase::kStance ? "stance" : p == ContactPhase::kSwing ? "swing" : "late";
+}
 
 class WbcBehaviour {
  public:

@@ -103,9 +103,9 @@ struct ProblemSpec {
   // swing feet at the box's corners, up to 0.585 m from the hip; the whole-body controller's walks
   // of them tripped knee limits (stride run --scenario flat, two sets of 16 sampled tasks, heuristic
   // plans: 3 / 16 and 9 / 16 walk; capped at 0.13, 0.08: 12 / 16 and 14 / 16; 0.15, 0.08: 11 and
-  // 11). The pallet walks keep the robot's box (they step up and down), and so does the variant
-  // with the footholds fixed (Variant::kFixFeet: the heuristic's evenly spaced steps of a 1.5 m
-  // task do not fit the capped box; capped, it ended at 100 iterations).
+  // 11). The pallet walks keep the robot's box (they step up and down), and the variant with the
+  // footholds fixed keeps the robot's x, y (Variant::kFixFeet: the heuristic's evenly spaced steps
+  // of a 1.5 m task do not fit them; capped, it ended at 100 iterations); z is capped for all.
   Eigen::Vector3d box_half_max = Eigen::Vector3d::Zero();
   // The walk's footfall cycle is LH, LF, RH, RF; walk_start = k starts it at the k-th of them.
   // pallet_spec(double pallet): 1 (LF first), so that the hind feet step last (RH third from the
