@@ -450,6 +450,7 @@ struct FitConfig {
   // Loss weight per variable category (base linear, base angular, feet, forces, timing): the
   // paper found base positions, phase durations and forces the most important to get right.
   std::vector<double> category_weights = {4, 1, 1, 2, 4};
+  std::string warm_start;  // the file options.warm_start came from (empty: none)
   bool quiet = false;
 };
 
@@ -466,6 +467,10 @@ double run_fit(const FitConfig& c) {
   if (h.init.find("@pallet") != std::string::npos) {
     throw std::runtime_error("the data were solved with the pallet away from the canonical pose (" + h.init +
                              "): training data must use --pallet 0,0,0");
+  }
+  if (!c.warm_start.empty() && c.options.warm_start.layout_hash() != p.nlp.layout_hash()) {
+    throw std::runtime_error("--warm-start " + c.warm_start + " was trained for another NLP layout than the current " +
+                             std::string(terrain::terrain_name(c.env)) + " problem");
   }
   const double auto_threshold = learn::tail_threshold(recs);
   const double threshold = c.threshold > 0 ? c.threshold : auto_threshold;
@@ -510,21 +515,23 @@ double run_fit(const FitConfig& c) {
   mlp.save(c.out);
   std::FILE* f = std::fopen((c.out + ".txt").c_str(), "w");
   if (!f) throw std::runtime_error("cannot write " + c.out + ".txt");
-  std::string hidden;
+  std::string hidden, drops;
   for (int s : c.options.hidden) hidden += (hidden.empty() ? "" : ",") + std::to_string(s);
+  for (int e : report.drop_epochs) drops += (drops.empty() ? "" : ",") + std::to_string(e);
   std::fprintf(f,
                "# stride train fit report for %s (read by stride train eval: cost_threshold)\n"
                "env %s\ncost_threshold %.17g\nautomatic_threshold %.17g\noutcomes %zu\nconverged %d\nkept %zu\n"
                "hidden %s\nactivation %s\nseed %llu\nepochs %d\nbest_epoch %d\ntrain_loss %.6g\n"
                "validation_loss %.6g\ncategory_weights %g,%g,%g,%g,%g\nlayout_hash %016llx\ndata_init %s\n"
-               "data_seed %llu\n",
+               "data_seed %llu\nlearning_rate %g\nlr_drops %d\ndrop_epochs %s\nwarm_start %s\n",
                c.out.c_str(), std::string(terrain::terrain_name(c.env)).c_str(), threshold, auto_threshold,
                recs.size(), conv, good.size(), hidden.c_str(), learn::activation_name(c.options.activation),
                static_cast<unsigned long long>(c.options.seed), report.epochs, report.best_epoch,
                report.train_loss, report.validation_loss, c.category_weights[0], c.category_weights[1],
                c.category_weights[2], c.category_weights[3], c.category_weights[4],
                static_cast<unsigned long long>(p.nlp.layout_hash()), h.init.c_str(),
-               static_cast<unsigned long long>(h.seed));
+               static_cast<unsigned long long>(h.seed), c.options.learning_rate, c.options.lr_drops,
+               drops.empty() ? "-" : drops.c_str(), c.warm_start.empty() ? "-" : c.warm_start.c_str());
   std::fclose(f);
   if (!c.quiet) {
     std::fprintf(stderr, "%sfit: %d epochs (best %d): train loss %.4g, validation %.4g in %.0f s; wrote %s\n",
@@ -685,6 +692,7 @@ void fit_options(const Args& args, FitConfig& c, const std::string& seed_option)
   c.options.max_epochs = static_cast<int>(args.get_int("epochs", 1, 1000000));
   c.options.learning_rate = args.get_double("learning-rate", 1e-6, 1.0);
   c.options.weight_decay = args.get_double("weight-decay", 0.0, 1.0);
+  c.options.lr_drops = static_cast<int>(args.get_int("lr-drops", 0, 20));
   c.options.activation = args.get_choice("activation", {"tanh", "relu"}) == "relu" ? learn::Activation::kRelu
                                                                                      : learn::Activation::kTanh;
   c.category_weights = parse_reals(args.get("category-weights"), "category-weights", nlp::kNumCategories);
@@ -703,6 +711,8 @@ int train_fit(int argc, char** argv) {
       .option("epochs", "N", "epoch limit", "3000")
       .option("learning-rate", "LR", "Adam step size", "0.001")
       .option("weight-decay", "L2", "L2 penalty on the weights", "0")
+      .option("lr-drops", "N", "when the validation loss stalls, divide the learning rate by 10 and go on from the best weights, up to N times", "0")
+      .option("warm-start", "FILE", "start from this weights file (same sizes; its normalization is kept) instead of random weights")
       .option("activation", "ACT", "tanh or relu", "tanh")
       .option("category-weights", "W", "loss weights: base linear, base angular, feet, forces, timing", "4,1,1,2,4")
       .option("seed", "S", "initialization and shuffling seed", "1");
@@ -715,6 +725,10 @@ int train_fit(int argc, char** argv) {
   if (!args.has("out")) throw UsageError("--out FILE is required");
   c.out = args.get("out");
   c.options.hidden = parse_ints(args.get("hidden"), "hidden");
+  if (args.has("warm-start")) {
+    c.warm_start = args.get("warm-start");
+    c.options.warm_start = learn::Mlp::load(c.warm_start);
+  }
   run_fit(c);
   return 0;
 }
@@ -742,6 +756,7 @@ int train_cycle(int argc, char** argv) {
       .option("hidden3", "SIZES", "later fits' hidden layers", "256,256,256")
       .option("threshold", "COST", "auto or a cost", "auto")
       .option("epochs", "N", "epoch limit per fit", "3000")
+      .option("lr-drops", "N", "per fit: when the validation loss stalls, divide the learning rate by 10 and go on from the best weights, up to N times", "0")
       .option("learning-rate", "LR", "Adam step size", "0.001")
       .option("weight-decay", "L2", "L2 penalty on the weights", "0")
       .option("activation", "ACT", "tanh or relu", "tanh")

@@ -83,6 +83,9 @@ void check_arguments(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outpu
   if (o.patience < 1) bad("patience " + std::to_string(o.patience) + ", expected >= 1");
   if (!(o.learning_rate > 0.0 && std::isfinite(o.learning_rate)))
     bad("learning_rate " + std::to_string(o.learning_rate) + ", expected a finite value > 0");
+  if (o.lr_drops < 0) bad("lr_drops " + std::to_string(o.lr_drops) + ", expected >= 0");
+  if (!(o.lr_drop_factor > 1.0 && std::isfinite(o.lr_drop_factor)))
+    bad("lr_drop_factor " + std::to_string(o.lr_drop_factor) + ", expected a finite value > 1");
   if (!(o.weight_decay >= 0.0 && std::isfinite(o.weight_decay)))
     bad("weight_decay " + std::to_string(o.weight_decay) + ", expected a finite value >= 0");
   if (o.output_std_floor.size() != 0 && o.output_std_floor.size() != outputs.cols())
@@ -289,6 +292,16 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
   sizes.push_back(d_in);
   sizes.insert(sizes.end(), options.hidden.begin(), options.hidden.end());
   sizes.push_back(d_out);
+  const bool warm = options.warm_start.num_layers() > 0;
+  if (warm) {
+    if (options.warm_start.sizes() != sizes || options.warm_start.activation() != options.activation) {
+      throw std::invalid_argument("fit: the warm-start net's layer sizes or activation differ from the fit's");
+    }
+    in_mean = options.warm_start.in_mean();
+    in_std = options.warm_start.in_std();
+    out_mean = options.warm_start.out_mean();
+    out_std = options.warm_start.out_std();
+  }
   Mlp mlp(sizes, options.activation);
   mlp.set_normalization(in_mean, in_std, out_mean, out_std);
 
@@ -308,6 +321,10 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
         const double u = rng.uniform();  // drawn either way: the stream does not depend on data
         w(r, c) = trained ? static_cast<float>((2.0 * u - 1.0) * a) : 0.0f;
       }
+    }
+    if (warm) {
+      layers[l].w = options.warm_start.weight(l);
+      layers[l].b = options.warm_start.bias(l);
     }
   }
 
@@ -331,6 +348,9 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
   if (weight_sum > 0.0) {  // otherwise every output is constant or unweighted: nothing to train
     double best_val = std::numeric_limits<double>::infinity();
     long step = 0;
+    double learning_rate = options.learning_rate;
+    int drops_left = options.lr_drops;
+    int since = 0;  // epoch of the best weights or of the last drop, whichever is later
     std::vector<int> perm(n_train);
     for (int i = 0; i < n_train; ++i) perm[i] = i;
     for (int epoch = 1; epoch <= options.max_epochs; ++epoch) {
@@ -345,7 +365,7 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
         trainer.forward(c);
         train_sum += trainer.loss(c) * c;
         trainer.backward(c);
-        trainer.adam_step(++step, options.learning_rate, options.weight_decay);
+        trainer.adam_step(++step, learning_rate, options.weight_decay);
       }
       const double train_loss = train_sum / n_train;
 
@@ -366,11 +386,21 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
       if (val_loss < best_val) {
         best_val = val_loss;
         rep.best_epoch = epoch;
+        since = epoch;
         rep.train_loss = train_loss;
         rep.validation_loss = val_loss;
         for (int l = 0; l < num_layers; ++l) best_w[l] = layers[l].w, best_b[l] = layers[l].b;
-      } else if (epoch - rep.best_epoch >= options.patience) {
-        break;
+      } else if (epoch - since >= options.patience) {
+        if (drops_left == 0) break;
+        --drops_left;
+        learning_rate /= options.lr_drop_factor;
+        rep.drop_epochs.push_back(epoch);
+        since = epoch;
+        for (int l = 0; l < num_layers; ++l) {
+          layers[l].w = best_w[l], layers[l].b = best_b[l];
+          layers[l].mw.setZero(), layers[l].vw.setZero(), layers[l].mb.setZero(), layers[l].vb.setZero();
+        }
+        step = 0;  // Adam's bias correction restarts with its moments
       }
     }
   }

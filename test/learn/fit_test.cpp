@@ -191,6 +191,57 @@ TEST(FitTest, StopsWhenValidationStopsImproving) {
   EXPECT_EQ(report.epochs, report.best_epoch + o.patience);
 }
 
+TEST(FitTest, LearningRateDropsGoOnFromTheBestWeightsToALowerLoss) {
+  const Samples s = smooth_map(400, 3);
+  FitOptions o;
+  o.hidden = {32, 32};
+  o.max_epochs = 3000;
+  o.patience = 15;
+  o.batch = 32;
+  o.learning_rate = 1e-2;  // coarse: the validation loss stalls early at this step size
+  FitReport plain, dropped;
+  fit(s.x, s.y, Eigen::VectorXd::Ones(kOutputs), o, &plain, {});
+  EXPECT_TRUE(plain.drop_epochs.empty());
+  o.lr_drops = 2;
+  fit(s.x, s.y, Eigen::VectorXd::Ones(kOutputs), o, &dropped, {});
+  ASSERT_EQ(dropped.drop_epochs.size(), 2u);
+  // Until the first stall both runs are the same (same seed); the first drop comes where the plain
+  // run stopped, and the dropped run ends `patience` epochs after its best epoch or its last drop.
+  EXPECT_EQ(dropped.drop_epochs[0], plain.epochs);
+  for (int e = 0; e < plain.epochs; ++e) EXPECT_EQ(dropped.validation_curve[e], plain.validation_curve[e]);
+  EXPECT_EQ(dropped.epochs, std::max(dropped.best_epoch, dropped.drop_epochs[1]) + o.patience);
+  EXPECT_GT(dropped.best_epoch, plain.best_epoch);
+  EXPECT_LT(dropped.validation_loss, 0.8 * plain.validation_loss);
+  RecordProperty("validation_loss_plain", std::to_string(plain.validation_loss));
+  RecordProperty("validation_loss_dropped", std::to_string(dropped.validation_loss));
+}
+
+TEST(FitTest, WarmStartBeginsAtTheGivenNet) {
+  const Samples s = smooth_map(300, 4), other = smooth_map(300, 5);
+  FitOptions o = small_options();
+  o.max_epochs = 60;
+  const Mlp first = fit(s.x, s.y, Eigen::VectorXd::Ones(kOutputs), o, nullptr, {});
+  // One epoch at a negligible step size on other data: the net stays the given one, normalization
+  // included (the other data's statistics would move it).
+  FitOptions warm = o;
+  warm.warm_start = first;
+  warm.max_epochs = 1;
+  warm.learning_rate = 1e-9;
+  const Mlp again = fit(other.x, other.y, Eigen::VectorXd::Ones(kOutputs), warm, nullptr, {});
+  EXPECT_EQ(again.out_mean(), first.out_mean());
+  EXPECT_EQ(again.in_std(), first.in_std());
+  EXPECT_LT((predict(again, s.x) - predict(first, s.x)).cwiseAbs().maxCoeff(), 1e-4);
+  // A random start lands elsewhere after that one epoch.
+  FitOptions cold = warm;
+  cold.warm_start = Mlp();
+  const Mlp fresh = fit(other.x, other.y, Eigen::VectorXd::Ones(kOutputs), cold, nullptr, {});
+  EXPECT_GT((predict(fresh, s.x) - predict(first, s.x)).cwiseAbs().maxCoeff(), 1.0);
+  // Sizes must agree.
+  FitOptions wide = warm;
+  wide.hidden = {32, 16};
+  EXPECT_THROW(fit(other.x, other.y, Eigen::VectorXd::Ones(kOutputs), wide, nullptr, {}), std::invalid_argument);
+}
+
 // The message of the std::invalid_argument fit() throws, or "" if it did not throw one.
 std::string fit_error(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, const Eigen::VectorXd& w,
                       const FitOptions& o) {
@@ -238,6 +289,15 @@ TEST(FitTest, BadArgumentsThrow) {
   FitOptions no_rate = o;
   no_rate.learning_rate = 0.0;
   EXPECT_THAT(fit_error(s.x, s.y, w, no_rate), HasSubstr("learning_rate"));
+  FitOptions negative_drops = o;
+  negative_drops.lr_drops = -1;
+  EXPECT_THAT(fit_error(s.x, s.y, w, negative_drops), HasSubstr("lr_drops -1"));
+  FitOptions no_drop = o;
+  no_drop.lr_drop_factor = 1.0;
+  EXPECT_THAT(fit_error(s.x, s.y, w, no_drop), HasSubstr("lr_drop_factor"));
+  FitOptions warm_wide = o;
+  warm_wide.warm_start = Mlp({3, 8, 8, kOutputs}, Activation::kTanh);
+  EXPECT_THAT(fit_error(s.x, s.y, w, warm_wide), HasSubstr("warm-start"));
 
   EXPECT_EQ(fit_error(s.x, s.y, w, o), "");  // and the unmodified call is fine
 }

@@ -20,6 +20,14 @@ struct FitOptions {
   double weight_decay = 0.0;    // L2 on weights (not biases): adds weight_decay * W to the gradient
   double holdout = 0.15;        // fraction of rows held out for early stopping, in (0, 0.5]
   int patience = 150;           // epochs without validation improvement before stopping
+  // Learning-rate drops: when `patience` epochs pass without improvement and drops remain, the
+  // step size is divided by lr_drop_factor and training goes on from the best weights (Adam's
+  // moments restarted); after the last drop the same patience ends the fit. 0: stop at the first.
+  int lr_drops = 0;
+  double lr_drop_factor = 10.0;
+  // Start from this net's weights and normalization instead of random weights and the data's
+  // statistics (same sizes and activation, else invalid_argument). Empty (no layers): random.
+  Mlp warm_start;
   std::uint64_t seed = 1;
   // An output column whose training std is <= min_std is constant (a fixed NLP variable): its
   // output row is zero and never trained, so the net predicts exactly float(out_mean) for it, and
@@ -38,6 +46,7 @@ struct FitReport {
   double train_loss = 0, validation_loss = 0;
   int train_rows = 0, validation_rows = 0;
   std::vector<double> train_curve, validation_curve;  // one entry per epoch
+  std::vector<int> drop_epochs;  // epochs after which the learning rate was dropped
 };
 
 // inputs: n x d_in (rows = samples); outputs: n x d_out; output_weight: d_out weights >= 0, not all
@@ -50,6 +59,9 @@ struct FitReport {
 // and std per column) comes from the training rows. Weights start Xavier-uniform (tanh layers and
 // the linear output layer) or He-uniform (relu layers), biases zero; Adam (beta 0.9, 0.999) on
 // mini-batches reshuffled every epoch; the weights of the best validation epoch are returned.
+// With lr_drops, the step size falls by lr_drop_factor each time the validation loss stalls for
+// `patience` epochs (from the best weights so far); with warm_start, its weights and
+// normalization are the starting point (the split still comes from the seed).
 // Deterministic given the seed: the same inputs and options give bit-identical weights on the same
 // machine. progress (may be empty) is called once per epoch with (epoch, train_loss,
 // validation_loss).
