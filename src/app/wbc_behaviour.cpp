@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "stride/app/plan_table.hpp"
 #include "stride/model/algorithms.hpp"
@@ -47,6 +48,34 @@ WbcBehaviour::WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_
       p_(params),
       controller_params_slip_(wbc_params.slip_velocity) {
   phase_.fill(ContactPhase::kStance);
+  // Each leg's reach: the HFE-to-foot distance with HAA and HFE at zero and the knee bent by
+  // reach_knee_rad either way (the smaller of the two, should the leg's offsets make them differ).
+  model::Data data(model_);
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    reach_[leg] = std::numeric_limits<double>::infinity();
+    for (double sign : {-1.0, 1.0}) {
+      model::ConfigVector q = model::ConfigVector::Zero();
+      q[6] = 1.0;  // identity quaternion (x, y, z, w)
+      q[7 + model_.leg_joints[leg][2]] = sign * p_.reach_knee_rad;
+      model::foot_jacobians(model_, data, q);
+      const double d = (data.foot_position[leg] - data.o_p[model_.leg_joints[leg][1] + 1]).norm();
+      reach_[leg] = std::min(reach_[leg], d);
+    }
+  }
+}
+
+void WbcBehaviour::limit_reach(int leg) {
+  const Eigen::Vector3d hfe = controller_.data().o_p[model_.leg_joints[leg][1] + 1];
+  const Eigen::Vector3d r = ref_.foot_position[leg] - hfe;
+  const double d = r.norm();
+  if (!(d > reach_[leg])) return;
+  const Eigen::Vector3d u = r / d;
+  ref_.foot_position[leg] = hfe + reach_[leg] * u;
+  // No velocity or acceleration further out along the leg.
+  const double v = ref_.foot_velocity[leg].dot(u), a = ref_.foot_acceleration[leg].dot(u);
+  if (v > 0.0) ref_.foot_velocity[leg] -= v * u;
+  if (a > 0.0) ref_.foot_acceleration[leg] -= a * u;
+  ++reach_ticks_;
 }
 
 model::ConfigVector WbcBehaviour::q_of(const estimator::BaseState& base,
@@ -258,6 +287,7 @@ void WbcBehaviour::contacts(double t, const JointState& joints) {
       ref_.foot_position[leg].z() -= p_.late_extension_m * x;
       ref_.foot_velocity[leg].z() = x < 1.0 ? -p_.late_extension_m / 0.1 : 0.0;
     }
+    if (ph != ContactPhase::kStance) limit_reach(leg);
   }
 }
 

@@ -212,6 +212,19 @@ TEST(WbcScenarioTest, TracksAnOptimizedFlatGroundTrotToTheGoal) {
   expect_clean_loop(o);
 }
 
+// A plan whose front swing foot lands at a corner of the kinematic box, 0.58 m from its hip (full
+// reach 0.57 m): its reference is held within reach (knee 0.5 rad from straight), so the knee is
+// not driven into its limit (without the limit: joint_limit RF_KFE at 5.4 s, DAMP), and the
+// robot walks to the goal.
+TEST(WbcScenarioTest, KeepsASwingFootPlannedBeyondTheLegsReachWithinIt) {
+  const Output o = run_json("--scenario flat --task -1.47,-0.04,0.44 --init learned");
+  EXPECT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_EQ(json_value(o.out, "final_state"), "WBC") << o.out;
+  EXPECT_GT(json_number(o.out, "reach_limited_ticks"), 0) << o.out;
+  EXPECT_NEAR(json_number(o.out, "base_drift_m"), std::hypot(1.47, 0.04), 0.1) << o.out;
+  expect_clean_loop(o);
+}
+
 // The same walk planned from the shipped learned initializer (weights/trot_flat.bin): the
 // projection of its guess is the plan, in far fewer iterations than the heuristic's solve.
 TEST(WbcScenarioTest, TracksAPlanFromTheLearnedInitializer) {

@@ -29,6 +29,11 @@ struct WbcBehaviourParams {
   double trot_swing_s = 0.3, trot_stance_s = 0.1, trot_height_m = 0.08, trot_start_s = 1.0;
   double touchdown_height_m = 0.01;  // foot sphere bottom above ground counting as contact
   double late_extension_m = 0.04;    // how far below the plan a late foot reaches for the ground
+  // A swinging or late foot's reference is kept within the distance from its leg's HFE joint that
+  // the foot has with the knee this far (rad) from straight: a reference beyond the leg's reach
+  // would drive the knee straight into its limit, at speed (a plan's foothold at a corner of the
+  // kinematic box can lie 0.58 m from the hip, full reach being 0.57 m).
+  double reach_knee_rad = 0.5;
   double torque_residual_nm = 6.0;   // KFE torque beyond the WBC's that signals a touchdown
   double slip_joint_kd = 3.0;        // joint damping of a leg whose stance foot slips
   // kPlan: a foot further than this (horizontally) from the plan's start foothold steps onto it
@@ -67,6 +72,8 @@ class WbcBehaviour {
   std::uint64_t late_touchdowns() const { return late_; }
   std::uint64_t qp_failures() const { return qp_failures_; }
   std::uint64_t slip_ticks() const { return slip_ticks_; }  // stance-foot ticks above slip speed
+  std::uint64_t reach_limited_ticks() const { return reach_ticks_; }  // foot-ticks pulled into reach
+  double reach_m(int leg) const { return reach_[leg]; }
   // Each leg's contact phase after the last tick (the state machine of contacts()).
   ContactPhase contact_phase(int leg) const { return phase_[leg]; }
 
@@ -78,6 +85,8 @@ class WbcBehaviour {
   void plan_steps_schedule(double tau, std::array<bool, model::kNumFeet>& stance,
                            std::array<double, model::kNumFeet>& swing_s) const;
   void contacts(double t, const JointState& joints);
+  // Pulls a swinging or late foot's reference back into reach_[leg] of its HFE joint.
+  void limit_reach(int leg);
   model::ConfigVector q_of(const estimator::BaseState& base, const JointState& joints) const;
 
   const model::Model& model_;
@@ -97,9 +106,10 @@ class WbcBehaviour {
   double plan_delay_ = 0.0;
   std::array<ContactPhase, model::kNumFeet> phase_{};
   std::array<double, model::kNumFeet> late_since_{};
+  std::array<double, model::kNumFeet> reach_{};  // HFE-to-foot distance at reach_knee_rad
   model::JointVector tau_cmd_ = model::JointVector::Zero();
   double pos_err_ = 0.0, rot_err_deg_ = 0.0;
-  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0, slip_ticks_ = 0;
+  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0, slip_ticks_ = 0, reach_ticks_ = 0;
   double controller_params_slip_ = 0.15;
 };
 
