@@ -299,8 +299,13 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
     }
     in_mean = options.warm_start.in_mean();
     in_std = options.warm_start.in_std();
-    out_mean = options.warm_start.out_mean();
-    out_std = options.warm_start.out_std();
+    // A column constant in these data keeps the data's value (and min_std), so that it is
+    // reproduced exactly as in a cold fit; its output row is zeroed below.
+    for (int j = 0; j < d_out; ++j) {
+      if (constant[j]) continue;
+      out_mean[j] = options.warm_start.out_mean()[j];
+      out_std[j] = options.warm_start.out_std()[j];
+    }
   }
   Mlp mlp(sizes, options.activation);
   mlp.set_normalization(in_mean, in_std, out_mean, out_std);
@@ -325,6 +330,11 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
     if (warm) {
       layers[l].w = options.warm_start.weight(l);
       layers[l].b = options.warm_start.bias(l);
+      if (l + 1 == num_layers) {
+        for (int r = 0; r < w.rows(); ++r) {
+          if (loss_weight[r] == 0.0f) w.row(r).setZero(), layers[l].b[r] = 0.0f;
+        }
+      }
     }
   }
 

@@ -231,6 +231,14 @@ TEST(FitTest, WarmStartBeginsAtTheGivenNet) {
   EXPECT_EQ(again.out_mean(), first.out_mean());
   EXPECT_EQ(again.in_std(), first.in_std());
   EXPECT_LT((predict(again, s.x) - predict(first, s.x)).cwiseAbs().maxCoeff(), 1e-4);
+  // A column constant in the new data (a fixed variable) is reproduced exactly, as in a cold fit,
+  // though the given net had learned it varying; the other columns stay the given net's.
+  Samples fixed = other;
+  fixed.y.col(3).setConstant(7.5);
+  const Mlp held = fit(fixed.x, fixed.y, Eigen::VectorXd::Ones(kOutputs), warm, nullptr, {});
+  const Eigen::MatrixXd p = predict(held, s.x);
+  for (int i = 0; i < p.rows(); ++i) EXPECT_EQ(p(i, 3), static_cast<double>(7.5f));
+  EXPECT_LT((p.col(4) - predict(first, s.x).col(4)).cwiseAbs().maxCoeff(), 1e-4);
   // A random start lands elsewhere after that one epoch.
   FitOptions cold = warm;
   cold.warm_start = Mlp();

@@ -73,7 +73,6 @@ class WbcBehaviour {
   std::uint64_t qp_failures() const { return qp_failures_; }
   std::uint64_t slip_ticks() const { return slip_ticks_; }  // stance-foot ticks above slip speed
   std::uint64_t reach_limited_ticks() const { return reach_ticks_; }  // foot-ticks pulled into reach
-  double reach_m(int leg) const { return reach_[leg]; }
   // Each leg's contact phase after the last tick (the state machine of contacts()).
   ContactPhase contact_phase(int leg) const { return phase_[leg]; }
 

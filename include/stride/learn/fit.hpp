@@ -26,7 +26,8 @@ struct FitOptions {
   int lr_drops = 0;
   double lr_drop_factor = 10.0;
   // Start from this net's weights and normalization instead of random weights and the data's
-  // statistics (same sizes and activation, else invalid_argument). Empty (no layers): random.
+  // statistics (same sizes and activation, else invalid_argument); columns constant in the data
+  // keep the data's value and a zero output row, as in a cold fit. Empty (no layers): random.
   Mlp warm_start;
   std::uint64_t seed = 1;
   // An output column whose training std is <= min_std is constant (a fixed NLP variable): its
