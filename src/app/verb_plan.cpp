@@ -107,7 +107,7 @@ int verb_plan(int argc, char** argv) {
       .option("projection-cost", "W", "learned: weight of the costs in the projection (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
-      .option("hessian", "KIND", "auto (exact for a costed solve on flat ground, else L-BFGS), limited-memory (L-BFGS) or exact (colored finite differences of the analytic constraint gradients, the costs' Hessian in closed form; after an L-BFGS feasibility phase; see README)", "auto")
+      .option("hessian", "KIND", "auto (exact for a costed solve on flat ground, else L-BFGS), limited-memory (L-BFGS) or exact (analytic; the switch times' rows and columns by differences of the analytic constraint gradients; after an L-BFGS feasibility phase; see README)", "auto")
       .option("ipopt-options", "FILE", "an Ipopt options file read after stride's settings (none by default)")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .flag("fix-phases", "do not optimize the phase durations")

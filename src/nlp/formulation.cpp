@@ -105,6 +105,62 @@ struct Euler {
   }
 };
 
+// The second derivatives of R: ddr[j][k] = d^2 R / (d a_j d a_k), symmetric in j, k.
+std::array<std::array<Eigen::Matrix3d, 3>, 3> rotation_second_derivatives(const Eigen::Vector3d& a) {
+  const double cr = std::cos(a.x()), sr = std::sin(a.x());
+  const double cp = std::cos(a.y()), sp = std::sin(a.y());
+  const double cy = std::cos(a.z()), sy = std::sin(a.z());
+  Eigen::Matrix3d rx, drx, ddrx, ry, dry, ddry, rz, drz, ddrz;
+  rx << 1, 0, 0, 0, cr, -sr, 0, sr, cr;
+  drx << 0, 0, 0, 0, -sr, -cr, 0, cr, -sr;
+  ddrx << 0, 0, 0, 0, -cr, sr, 0, -sr, -cr;
+  ry << cp, 0, sp, 0, 1, 0, -sp, 0, cp;
+  dry << -sp, 0, cp, 0, 0, 0, -cp, 0, -sp;
+  ddry << -cp, 0, -sp, 0, 0, 0, sp, 0, -cp;
+  rz << cy, -sy, 0, sy, cy, 0, 0, 0, 1;
+  drz << -sy, -cy, 0, cy, -sy, 0, 0, 0, 0;
+  ddrz << -cy, sy, 0, -sy, -cy, 0, 0, 0, 0;
+  std::array<std::array<Eigen::Matrix3d, 3>, 3> dd;
+  dd[0][0] = rz * ry * ddrx;
+  dd[1][1] = rz * ddry * rx;
+  dd[2][2] = ddrz * ry * rx;
+  dd[0][1] = dd[1][0] = rz * dry * drx;
+  dd[0][2] = dd[2][0] = drz * ry * drx;
+  dd[1][2] = dd[2][1] = drz * dry * rx;
+  return dd;
+}
+
+// The angular rows of the dynamics without the forces' moments, I_w w' + w x I_w w (I_w = R I R^T,
+// w = E e', w' = E e'' + E' e'), as a function of the Euler angles e, rates ed and accelerations
+// edd; with jac, its 3 x 9 Jacobian (columns: e, ed, edd).
+Eigen::Vector3d angular_dynamics(const Eigen::Vector3d& e_v, const Eigen::Vector3d& ed, const Eigen::Vector3d& edd,
+                                 const Eigen::Matrix3d& inertia, Eigen::Matrix<double, 3, 9>* jac) {
+  const Euler eu(e_v);
+  const Eigen::Matrix3d iw = eu.r * inertia * eu.r.transpose();
+  const Eigen::Vector3d w = eu.e * ed;
+  Eigen::Matrix3d edot = Eigen::Matrix3d::Zero();
+  for (int j = 0; j < 3; ++j) edot += eu.de[j] * ed[j];
+  const Eigen::Vector3d wd = eu.e * edd + edot * ed;
+  const Eigen::Vector3d iww = iw * w;
+  if (jac != nullptr) {
+    // d/d(edd) = Iw E; d/d(ed_j) and d/d(e_j) column by column.
+    const Eigen::Matrix3d wx = skew(w);
+    jac->block<3, 3>(0, 6) = iw * eu.e;
+    for (int j = 0; j < 3; ++j) {
+      const Eigen::Vector3d dw = eu.e.col(j);
+      const Eigen::Vector3d dwd = edot.col(j) + eu.de[j] * ed;
+      jac->col(3 + j) = iw * dwd + dw.cross(iww) + wx * (iw * dw);
+      const Eigen::Matrix3d diw = eu.dr[j] * inertia * eu.r.transpose() + eu.r * inertia * eu.dr[j].transpose();
+      Eigen::Matrix3d edot_j = Eigen::Matrix3d::Zero();
+      for (int l = 0; l < 3; ++l) edot_j += eu.dde[j][l] * ed[l];
+      const Eigen::Vector3d dw_e = eu.de[j] * ed;
+      const Eigen::Vector3d dwd_e = eu.de[j] * edd + edot_j * ed;
+      jac->col(j) = diw * wd + iw * dwd_e + dw_e.cross(iww) + wx * (diw * w + iw * dw_e);
+    }
+  }
+  return iw * wd + w.cross(iww);
+}
+
 Eigen::Matrix3d yaw_rotation(double yaw) {
   Eigen::Matrix3d r;
   r << std::cos(yaw), -std::sin(yaw), 0, std::sin(yaw), std::cos(yaw), 0, 0, 0, 1;
@@ -411,6 +467,51 @@ struct Formulation::Impl {
   }
 
   void eval_rows(const double* x, double* g, double* jac);
+
+  // ---- the constraints' Hessian for fixed switch times (Formulation::constraint_hessian) ----
+  struct HessianSink {
+    int n = 0;
+    const int* index = nullptr;  // n * n: entry of (i, j), i >= j, or -1
+    double* values = nullptr;
+    std::vector<std::pair<int, int>>* pairs = nullptr;  // the pattern pass: pairs found
+    void add(int i, int j, double v, bool structural = false) {
+      if (i < 0 || j < 0) return;
+      if (i < j) std::swap(i, j);
+      if (pairs != nullptr) {
+        // At the pattern's sample points (multipliers of order one) the entries are above 1e-7
+        // and the rest is rounding residue below 1e-9: a knot's basis evaluated 1e-17 s off it,
+        // the central differences' noise (measured on flat ground and the single pallet).
+        if (std::abs(v) > 1e-8 || structural) pairs->emplace_back(i, j);
+        return;
+      }
+      const int e = index[static_cast<size_t>(i) * n + j];
+      if (e >= 0) values[e] += v;
+    }
+  };
+  // The terms of q in variables other than switch times, with a non-zero coefficient.
+  void plain_terms(const Lin3& q, Lin3& out) const {
+    out.clear();
+    out.v = q.v;
+    for (int i = 0; i < q.n; ++i) {
+      if (category[q.col[i]] == VariableCategory::kTiming || q.d[i].isZero(0.0)) continue;
+      out.add(q.col[i], q.d[i]);
+    }
+  }
+  // sum over the terms a of p and b of q of (d_a^T m d_b) into (col_a, col_b): the block of the
+  // Hessian of a function of two 3-vector quantities p, q whose second derivative is m (rows: p).
+  // same: p and q are one quantity (m symmetric), each unordered pair once. A pair of terms in
+  // one variable lands on its diagonal from both blocks (m and m^T), hence twice.
+  static void hessian_block(const Lin3& p, const Lin3& q, const Eigen::Matrix3d& m, bool same, HessianSink& sink) {
+    for (int a = 0; a < p.n; ++a) {
+      const Eigen::Vector3d md = m.transpose() * p.d[a];
+      for (int b = same ? a : 0; b < q.n; ++b) {
+        double v = md.dot(q.d[b]);
+        if (p.col[a] == q.col[b] && !(same && a == b)) v *= 2.0;
+        sink.add(p.col[a], q.col[b], v);
+      }
+    }
+  }
+  void constraint_hessian(const double* x, const double* lambda, HessianSink& sink);
 
   // ---- costs ----
   // f(a, b, t0, t1, fa, fb) for both halves of every swing: the segment from node a to node b
@@ -736,14 +837,8 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
       msum += (feet[f].v - r.v).cross(forces[f].v);
     }
     const Eigen::Vector3d lin = rdd.v - fsum / mass - Eigen::Vector3d(0, 0, -kGravity);
-    const Euler eu(e.v);
-    const Eigen::Matrix3d iw = eu.r * robot.inertia * eu.r.transpose();
-    const Eigen::Vector3d w = eu.e * ed.v;
-    Eigen::Matrix3d edot = Eigen::Matrix3d::Zero();
-    for (int j = 0; j < 3; ++j) edot += eu.de[j] * ed.v[j];
-    const Eigen::Vector3d wd = eu.e * edd.v + edot * ed.v;
-    const Eigen::Vector3d iww = iw * w;
-    const Eigen::Vector3d ang = iw * wd + w.cross(iww) - msum;
+    Eigen::Matrix<double, 3, 9> j_ang;
+    const Eigen::Vector3d ang = angular_dynamics(e.v, ed.v, edd.v, robot.inertia, want_jac ? &j_ang : nullptr) - msum;
     for (int i = 0; i < 3; ++i) {
       set_g(i, lin[i]);
       set_g(3 + i, ang[i]);
@@ -751,25 +846,9 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
     if (want_jac) {
       add_lin(0, Eigen::Matrix3d::Identity(), rdd);
       for (int f = 0; f < kNumFeet; ++f) add_lin(0, Eigen::Matrix3d(-Eigen::Matrix3d::Identity() / mass), forces[f]);
-      // Angular: d/d(edd) = Iw E; d/d(ed_j) and d/d(e_j) column by column.
-      const Eigen::Matrix3d wx = skew(w), iwwx = skew(iww);
-      Eigen::Matrix3d j_edd = iw * eu.e, j_ed, j_e;
-      for (int j = 0; j < 3; ++j) {
-        const Eigen::Vector3d dw = eu.e.col(j);
-        const Eigen::Vector3d dwd = edot.col(j) + eu.de[j] * ed.v;
-        j_ed.col(j) = iw * dwd + dw.cross(iww) + wx * (iw * dw);
-        const Eigen::Matrix3d diw =
-            eu.dr[j] * robot.inertia * eu.r.transpose() + eu.r * robot.inertia * eu.dr[j].transpose();
-        Eigen::Matrix3d edot_j = Eigen::Matrix3d::Zero();
-        for (int l = 0; l < 3; ++l) edot_j += eu.dde[j][l] * ed.v[l];
-        const Eigen::Vector3d dw_e = eu.de[j] * ed.v;
-        const Eigen::Vector3d dwd_e = eu.de[j] * edd.v + edot_j * ed.v;
-        j_e.col(j) = diw * wd + iw * dwd_e + dw_e.cross(iww) + wx * (diw * w + iw * dw_e);
-      }
-      (void)iwwx;
-      add_lin(3, j_edd, edd);
-      add_lin(3, j_ed, ed);
-      add_lin(3, j_e, e);
+      add_lin(3, Eigen::Matrix3d(j_ang.block<3, 3>(0, 6)), edd);
+      add_lin(3, Eigen::Matrix3d(j_ang.block<3, 3>(0, 3)), ed);
+      add_lin(3, Eigen::Matrix3d(j_ang.block<3, 3>(0, 0)), e);
       Eigen::Matrix3d j_r = Eigen::Matrix3d::Zero();
       for (int f = 0; f < kNumFeet; ++f) {
         const Eigen::Matrix3d fx = skew(forces[f].v);
@@ -914,6 +993,115 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   }
   g_out = nullptr;
   jac_out = nullptr;
+}
+
+// With the switch times fixed, every quantity the rows are made of (base position, orientation and
+// their derivatives at a time, a foot's position, a force) is linear in the variables: each row is
+// a function G of a few such 3-vectors q = A x, and its Hessian is A^T (d^2 G / dq^2) A, here block
+// by block. Non-linear in the q: the dynamics' angular rows (in the Euler angles, rates and
+// accelerations, by central differences of their analytic 3 x 9 Jacobian; and bilinear in the
+// feet, the base and the forces), the kinematic box (R(e)^T (p - r): second derivatives of R in
+// closed form), and the footholds' terrain rows (the smoothed height's curvature, by central
+// differences of its gradient). Everything else is linear.
+void Formulation::Impl::constraint_hessian(const double* x, const double* lambda, HessianSink& sink) {
+  load(x);
+  Lin3 q, e, ed, edd, r, p, fq;
+  Lin3 pe, ped, pedd, pr, pp, pf;
+  // Dynamics: lambda_ang . (angular(e, ed, edd) - sum_f (p_f - r) x f_f).
+  for (int k = 0; k < num_seg; ++k) {
+    for (int side = 0; side < 2; ++side) {
+      const double t = (k + side) * spec.dt;
+      const int row = blocks[0].first + 12 * k + 6 * side;
+      const Eigen::Vector3d la(lambda[row + 3], lambda[row + 4], lambda[row + 5]);
+      if (la.isZero(0.0) && sink.pairs == nullptr) continue;
+      base_in(k, t, false, 0, q);
+      plain_terms(q, pr);
+      base_in(k, t, true, 0, q);
+      plain_terms(q, pe);
+      base_in(k, t, true, 1, q);
+      plain_terms(q, ped);
+      base_in(k, t, true, 2, q);
+      plain_terms(q, pedd);
+      // Second derivatives of la . angular in (e, ed, edd): columns of e and ed by central
+      // differences of la^T J; those of edd follow by symmetry (the rows are linear in edd).
+      Eigen::Matrix<double, 9, 1> y;
+      y << pe.v, ped.v, pedd.v;
+      Eigen::Matrix<double, 9, 9> h = Eigen::Matrix<double, 9, 9>::Zero();
+      Eigen::Matrix<double, 3, 9> jp, jm;
+      for (int c = 0; c < 6; ++c) {
+        const double step = 1e-5 * std::max(1.0, std::abs(y[c]));
+        Eigen::Matrix<double, 9, 1> yp = y, ym = y;
+        yp[c] += step;
+        ym[c] -= step;
+        angular_dynamics(yp.head<3>(), yp.segment<3>(3), yp.tail<3>(), robot.inertia, &jp);
+        angular_dynamics(ym.head<3>(), ym.segment<3>(3), ym.tail<3>(), robot.inertia, &jm);
+        h.col(c) = (jp - jm).transpose() * la / (2.0 * step);
+      }
+      const Eigen::Matrix<double, 6, 6> h6 = 0.5 * (h.topLeftCorner<6, 6>() + h.topLeftCorner<6, 6>().transpose());
+      hessian_block(pe, pe, h6.topLeftCorner<3, 3>(), true, sink);
+      hessian_block(ped, ped, h6.bottomRightCorner<3, 3>(), true, sink);
+      hessian_block(pe, ped, h6.topRightCorner<3, 3>(), false, sink);
+      hessian_block(pe, pedd, Eigen::Matrix3d(h.block<3, 3>(6, 0).transpose()), false, sink);
+      hessian_block(ped, pedd, Eigen::Matrix3d(h.block<3, 3>(6, 3).transpose()), false, sink);
+      // -(p - r) x f . la = (p - r)^T [la]x f.
+      const Eigen::Matrix3d s = skew(la);
+      for (int f = 0; f < kNumFeet; ++f) {
+        force(f, t, q);
+        plain_terms(q, pf);
+        if (pf.n == 0) continue;
+        foot(f, t, q);
+        plain_terms(q, pp);
+        hessian_block(pp, pf, s, false, sink);
+        hessian_block(pr, pf, Eigen::Matrix3d(-s), false, sink);
+      }
+    }
+  }
+  // Kinematic box: lb . R(e)^T (p - r).
+  for (int k = 0; k < num_seg + 1; ++k) {
+    const double t = k * spec.dt;
+    base(t, false, 0, q);
+    plain_terms(q, pr);
+    base(t, true, 0, q);
+    plain_terms(q, pe);
+    const Euler eu(pe.v);
+    const std::array<std::array<Eigen::Matrix3d, 3>, 3> ddr = rotation_second_derivatives(pe.v);
+    for (int f = 0; f < kNumFeet; ++f) {
+      const int row = blocks[1].first + 3 * (k * kNumFeet + f);
+      const Eigen::Vector3d lb(lambda[row], lambda[row + 1], lambda[row + 2]);
+      if (lb.isZero(0.0) && sink.pairs == nullptr) continue;
+      foot(f, t, q);
+      plain_terms(q, pp);
+      const Eigen::Vector3d rel = pp.v - pr.v;
+      Eigen::Matrix3d hee, hep;
+      for (int j = 0; j < 3; ++j) {
+        for (int l = 0; l < 3; ++l) hee(j, l) = rel.dot(ddr[j][l] * lb);
+        hep.row(j) = (eu.dr[j] * lb).transpose();
+      }
+      hessian_block(pe, pe, hee, true, sink);
+      hessian_block(pe, pp, hep, false, sink);
+      hessian_block(pe, pr, Eigen::Matrix3d(-hep), false, sink);
+    }
+  }
+  // Footholds on the terrain: -lt h(x, y).
+  if (map.kind() != terrain::TerrainKind::kFlat) {
+    for (size_t i = 0; i < stance_nodes.size(); ++i) {
+      const int id = stance_nodes[i];
+      const double lt = lambda[blocks[3].first + static_cast<int>(i)];
+      const Eigen::Vector3d v = value(id);
+      const double step = 1e-6;
+      Eigen::Matrix2d hh;
+      for (int c = 0; c < 2; ++c) {
+        Eigen::Vector2d gp, gm;
+        map.smooth_height(v.x() + (c == 0 ? step : 0.0), v.y() + (c == 1 ? step : 0.0), &gp);
+        map.smooth_height(v.x() - (c == 0 ? step : 0.0), v.y() - (c == 1 ? step : 0.0), &gm);
+        hh.col(c) = (gp - gm) / (2.0 * step);
+      }
+      // Structural: a foothold away from every edge has no curvature at this point only.
+      sink.add(slot(id, 0), slot(id, 0), -lt * hh(0, 0), true);
+      sink.add(slot(id, 1), slot(id, 0), -lt * 0.5 * (hh(0, 1) + hh(1, 0)), true);
+      sink.add(slot(id, 1), slot(id, 1), -lt * hh(1, 1), true);
+    }
+  }
 }
 
 double Formulation::Impl::cost_term(int term, double* grad) {
@@ -1449,6 +1637,21 @@ void Formulation::jacobian_rows(const double* x, double* values, const std::uint
   } reset{impl_->row_mask};
   impl_->row_mask = row_mask;
   impl_->eval_rows(x, nullptr, values);
+}
+
+void Formulation::constraint_hessian(const double* x, const double* lambda, const int* index, double* values) {
+  Impl::HessianSink sink;
+  sink.n = impl_->n;
+  sink.index = index;
+  sink.values = values;
+  impl_->constraint_hessian(x, lambda, sink);
+}
+
+void Formulation::constraint_hessian_pairs(const double* x, const double* lambda, std::vector<std::pair<int, int>>& pairs) {
+  Impl::HessianSink sink;
+  sink.n = impl_->n;
+  sink.pairs = &pairs;
+  impl_->constraint_hessian(x, lambda, sink);
 }
 
 std::vector<std::pair<int, int>> Formulation::row_units() const {

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "stride/core/clock.hpp"
-#include "stride/nlp/fd_hessian.hpp"
+#include "stride/nlp/lagrangian_hessian.hpp"
 #include "stride/nlp/scenario.hpp"
 
 namespace stride::nlp {
@@ -220,9 +220,9 @@ class Adapter : public Ipopt::TNLP {
     }
     return true;
   }
-  // SolverOptions::exact_hessian: the Lagrangian's Hessian by colored finite differences of the
-  // analytic gradient of this objective and the constraints (fd_hessian.hpp).
-  void set_hessian(FdHessian* h) { hessian_ = h; }
+  // SolverOptions::exact_hessian: the Lagrangian's Hessian, analytic but for the switch times'
+  // rows and columns, which are differences of the analytic gradient (lagrangian_hessian.hpp).
+  void set_hessian(LagrangianHessian* h) { hessian_ = h; }
   bool eval_h(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number obj_factor, Ipopt::Index,
               const Ipopt::Number* lambda, bool, Ipopt::Index, Ipopt::Index* rows, Ipopt::Index* cols,
               Ipopt::Number* values) override {
@@ -286,7 +286,7 @@ class Adapter : public Ipopt::TNLP {
   double best_cost_ = 0.0, tol_ = 1e-4;
   bool has_costs_ = nlp_.spec().costs.any();
   bool stop_when_feasible_ = false;
-  FdHessian* hessian_ = nullptr;
+  LagrangianHessian* hessian_ = nullptr;
   std::vector<double> diagonal_;  // the projection's proximity Hessian
   double proximity_weight_ = 0.0, proximity_cost_weight_ = 0.0;
   Eigen::VectorXd x_scale_;
@@ -302,7 +302,7 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app;
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
-  std::unique_ptr<FdHessian> hessian;  // exact_hessian only
+  std::unique_ptr<LagrangianHessian> hessian;  // exact_hessian only
   // Ipopt builds its algorithm objects (the mu strategy among them) on OptimizeTNLP;
   // ReOptimizeTNLP with warm_start_same_structure keeps them for a re-solve of the same problem
   // (the pattern never changes); a change of solve kind (projection: monotone mu; otherwise
@@ -395,7 +395,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   s.adapter->set_time_limit(options.time_limit_s);
   s.adapter->set_projection_scale(scale);
   if (options.exact_hessian) {
-    s.hessian = std::make_unique<FdHessian>(nlp);
+    s.hessian = std::make_unique<LagrangianHessian>(nlp);
     s.adapter->set_hessian(s.hessian.get());
   }
   s.result.x = Eigen::VectorXd::Zero(nlp.num_variables());

@@ -206,9 +206,19 @@ class Formulation {
   void jacobian_structure(int* rows, int* cols) const;
   void jacobian_values(const double* x, double* values);
   // The same for the row units (row_units) whose first row is marked in row_mask (m entries); the
-  // values of the other rows are left as they were. For differencing the Jacobian in a few
-  // columns (fd_hessian.hpp): only the units that hold them need evaluating.
+  // values of the other rows are left as they were. For differencing the Jacobian in one column
+  // (a switch time, lagrangian_hessian.hpp): only the units that hold it need evaluating.
   void jacobian_rows(const double* x, double* values, const std::uint8_t* row_mask);
+  // The constraints' part of the Lagrangian's Hessian, sum_i lambda_i d^2 g_i / dx^2, in the pairs
+  // of variables that are not switch times (exact: with the switch times fixed every row is a
+  // function of a few 3-vectors linear in the variables), added into values[index[i * n + j]] for
+  // i >= j (index: n * n, -1 for a pair not stored). The switch times' rows and columns are not
+  // computed (lagrangian_hessian.hpp differences them).
+  void constraint_hessian(const double* x, const double* lambda, const int* index, double* values);
+  // The pairs (i >= j, maybe repeated) where constraint_hessian is not zero at this point (above
+  // 1e-8: with multipliers of order one, below it is rounding), and those of the terrain's
+  // curvature (not zero near an edge); appended to pairs.
+  void constraint_hessian_pairs(const double* x, const double* lambda, std::vector<std::pair<int, int>>& pairs);
   // The rows evaluated together, in row order: (first row, count); they tile 0..m.
   std::vector<std::pair<int, int>> row_units() const;
 

@@ -31,9 +31,9 @@ struct SolverOptions {
   int max_iter = 100;
   double constraint_tol = 1e-4;  // max violation accepted as converged
   double tol = 1e-3;             // Ipopt's overall (scaled) optimality tolerance
-  // true: Ipopt's Newton steps with the Lagrangian's Hessian, the constraints' part by colored
-  // finite differences of the analytic Jacobian, the costs' in closed form (fd_hessian.hpp; its
-  // pattern is found when the Solver is built, about 0.2 s); false: limited-memory BFGS. Which
+  // true: Ipopt's Newton steps with the Lagrangian's Hessian, analytic but for the switch times'
+  // rows and columns (differences of the analytic Jacobian; lagrangian_hessian.hpp, its pattern
+  // found when the Solver is built); false: limited-memory BFGS. Which
   // one stride takes where: nlp::costed_solve_uses_exact_hessian (scenario.hpp); measurements:
   // README, the `--hessian` paragraph.
   bool exact_hessian = false;

@@ -1,6 +1,6 @@
 // The finite-difference Hessian of the Lagrangian against directional differences of its
 // gradient, and a solve with it.
-#include "stride/nlp/fd_hessian.hpp"
+#include "stride/nlp/lagrangian_hessian.hpp"
 
 #include <gtest/gtest.h>
 
@@ -28,21 +28,41 @@ const RobotParams& robot() {
 // row by row); 1 the whole Lagrangian (against the largest row). The objective is cost_weight
 // times the costs, plus (proximity) a random positive diagonal's 1/2 sum d_i (x_i - c_i)^2, the
 // projection's form.
-void check_products(terrain::TerrainKind env, double lambda_scale, double cost_weight = 1.0, bool proximity = false) {
+// variant: kFixPhases has no switch times (all analytic). feet_on_edges: every foothold with a
+// terrain row is moved to 4 mm past the nearest step edge, where the smoothed height bends most.
+void check_products(terrain::TerrainKind env, double lambda_scale, double cost_weight = 1.0, bool proximity = false,
+                    Variant variant = Variant::kFull, bool feet_on_edges = false) {
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   const terrain::HeightMap map(env, pallet);
-  Formulation nlp(scenario_spec(env, true), robot(), map);
+  ProblemSpec spec = scenario_spec(env, true);
+  spec.variant = variant;
+  Formulation nlp(spec, robot(), map);
   nlp.set_task(scenario_task(env, {-1.0, 0.2, 0.1}, pallet));
-  FdHessian hessian(nlp);
+  LagrangianHessian hessian(nlp);
   const int n = nlp.num_variables(), m = nlp.num_constraints(), nnz = nlp.jacobian_nonzeros();
-  EXPECT_LT(hessian.groups(), n / 5);  // the coloring compresses (measured: about 100 of 848/1132)
+  const std::vector<VariableCategory>& category = nlp.variable_categories();
+  const int switch_times = static_cast<int>(std::count(category.begin(), category.end(), VariableCategory::kTiming));
+  EXPECT_EQ(hessian.differenced_columns(), switch_times);  // only the switch times are differenced
+  EXPECT_EQ(switch_times == 0, variant != Variant::kFull);
   std::vector<int> jr(nnz), jc(nnz);
   std::vector<double> jv(nnz);
   nlp.jacobian_structure(jr.data(), jc.data());
+  // The footholds' x variables of the terrain rows.
+  std::vector<int> foothold_x;
+  for (const Block& b : nlp.constraint_blocks()) {
+    if (b.name != "terrain") continue;
+    for (int r = b.first; r < b.first + b.count; ++r) {
+      int col = n;
+      for (int k = 0; k < nnz; ++k) {
+        if (jr[k] == r) col = std::min(col, jc[k]);
+      }
+      foothold_x.push_back(col);
+    }
+  }
+  int on_edges = 0;
   const double sigma = 0.7;
   std::mt19937 rng(11);
   std::normal_distribution<double> normal(0.0, 1.0);
-  const std::vector<VariableCategory>& category = nlp.variable_categories();
   for (int trial = 0; trial < 2; ++trial) {
     Eigen::VectorXd x(n), lambda(m), v(n);
     nlp.heuristic(x);
@@ -54,6 +74,23 @@ void check_products(terrain::TerrainKind env, double lambda_scale, double cost_w
         x[i] = std::clamp(x[i] + s * normal(rng), nlp.x_lower()[i], nlp.x_upper()[i]);
       }
       v[i] = nlp.x_lower()[i] == nlp.x_upper()[i] ? 0.0 : normal(rng);
+    }
+    if (feet_on_edges) {
+      for (int c : foothold_x) {
+        const double y = x[c + 1];
+        double best = 0.0, at = x[c];
+        for (double u = x[c] - 0.4; u <= x[c] + 0.4; u += 5e-4) {
+          Eigen::Vector2d g;
+          map.smooth_height(u, y, &g);
+          if (std::abs(g.x()) > best) {
+            best = std::abs(g.x());
+            at = u;
+          }
+        }
+        if (best < 1.0) continue;  // no edge within reach
+        x[c] = at + 0.004;
+        ++on_edges;
+      }
     }
     for (int i = 0; i < m; ++i) lambda[i] = lambda_scale * normal(rng);
     Eigen::VectorXd diagonal = Eigen::VectorXd::Zero(n), centre = x;
@@ -85,11 +122,14 @@ void check_products(terrain::TerrainKind env, double lambda_scale, double cost_w
       EXPECT_NEAR(hv[i], fd[i], tol) << "row " << i << " (" << category_name(category[i]) << ")";
     }
   }
+  if (feet_on_edges) {
+    EXPECT_GT(on_edges, 4);
+  }
 }
 
 // jacobian_rows evaluates the marked row units exactly as jacobian_values does and leaves the
 // others' values alone; the units tile the rows.
-TEST(FdHessianTest, PartialJacobianEvaluatesOnlyTheMarkedUnits) {
+TEST(LagrangianHessianTest, PartialJacobianEvaluatesOnlyTheMarkedUnits) {
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   const terrain::HeightMap map(terrain::TerrainKind::kSinglePallet, pallet);
   Formulation nlp(scenario_spec(terrain::TerrainKind::kSinglePallet, true), robot(), map);
@@ -129,25 +169,37 @@ TEST(FdHessianTest, PartialJacobianEvaluatesOnlyTheMarkedUnits) {
   EXPECT_LT(evaluated, nnz / 2);
 }
 
-TEST(FdHessianTest, ProductsMatchDirectionalDifferencesFlat) { check_products(terrain::TerrainKind::kFlat, 1.0); }
+TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesFlat) { check_products(terrain::TerrainKind::kFlat, 1.0); }
 
-TEST(FdHessianTest, ProductsMatchDirectionalDifferencesPallet) {
+TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesPallet) {
   check_products(terrain::TerrainKind::kSinglePallet, 1.0);
 }
 
-TEST(FdHessianTest, CostPartMatchesRowByRow) {
+// Without switch times the constraints' part is all analytic; the terrain's curvature with the
+// footholds on the step edges.
+TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesFixedPhases) {
+  check_products(terrain::TerrainKind::kFlat, 1.0, 1.0, false, Variant::kFixPhases);
+  check_products(terrain::TerrainKind::kSinglePallet, 1.0, 1.0, false, Variant::kFixPhases);
+}
+
+TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesFootholdsOnEdges) {
+  check_products(terrain::TerrainKind::kSinglePallet, 1.0, 1.0, false, Variant::kFull, true);
+  check_products(terrain::TerrainKind::kDoublePallet, 1.0, 1.0, false, Variant::kFixPhases, true);
+}
+
+TEST(LagrangianHessianTest, CostPartMatchesRowByRow) {
   check_products(terrain::TerrainKind::kFlat, 0.0);
   check_products(terrain::TerrainKind::kSinglePallet, 0.0);
 }
 
 // The projection's objective: a share of the costs and the proximity diagonal.
-TEST(FdHessianTest, ProjectionObjectiveMatches) {
+TEST(LagrangianHessianTest, ProjectionObjectiveMatches) {
   check_products(terrain::TerrainKind::kSinglePallet, 0.0, 0.03, true);
   check_products(terrain::TerrainKind::kFlat, 1.0, 0.1, true);
 }
 
 // Ipopt with the exact Hessian solves the flat feasibility problem from the heuristic.
-TEST(FdHessianTest, SolverWithTheExactHessianConverges) {
+TEST(LagrangianHessianTest, SolverWithTheExactHessianConverges) {
   const terrain::HeightMap flat;
   Formulation nlp(flat_spec(), robot(), flat);
   nlp.set_task(scenario_task(terrain::TerrainKind::kFlat, {-1.0, 0.2, 0.1}, {}));
@@ -163,7 +215,7 @@ TEST(FdHessianTest, SolverWithTheExactHessianConverges) {
 
 // With the costs, the exact Hessian (after the L-BFGS feasibility phase) ends at Ipopt's optimum,
 // feasible, at no higher a cost than the L-BFGS phases reach on the same task.
-TEST(FdHessianTest, CostedFlatSolveWithTheExactHessianReachesAnOptimum) {
+TEST(LagrangianHessianTest, CostedFlatSolveWithTheExactHessianReachesAnOptimum) {
   const terrain::HeightMap flat;
   Formulation nlp(scenario_spec(terrain::TerrainKind::kFlat, true), robot(), flat);
   SolverOptions exact_options;
@@ -193,7 +245,7 @@ TEST(FdHessianTest, CostedFlatSolveWithTheExactHessianReachesAnOptimum) {
 }
 
 // An options file that picks the Hessian behind exact_hessian's back is refused, naming the file.
-TEST(FdHessianTest, OptionsFileCannotSwitchTheHessian) {
+TEST(LagrangianHessianTest, OptionsFileCannotSwitchTheHessian) {
   const terrain::HeightMap flat;
   Formulation nlp(flat_spec(), robot(), flat);
   const std::string file = ::testing::TempDir() + "stride_hessian.opt";
