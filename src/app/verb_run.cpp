@@ -758,7 +758,8 @@ int run(const Args& args) {
       .field("early_touchdowns", static_cast<long>(behaviour.early_touchdowns()))
       .field("late_touchdowns", static_cast<long>(behaviour.late_touchdowns()))
       .field("slip_ticks", static_cast<long>(behaviour.slip_ticks()))
-      .field("reach_limited_ticks", static_cast<long>(behaviour.reach_limited_ticks()));
+      .field("reach_limited_ticks", static_cast<long>(behaviour.reach_limited_ticks()))
+      .field("base_lowered_ticks", static_cast<long>(behaviour.base_lowered_ticks()));
   w.field("heap_allocs_in_loop", static_cast<long>(allocs_in_loop))
       .field("heap_frees_in_loop", static_cast<long>(frees_in_loop))
       .field("alloc_hooks_linked", core::allocation_hooks_linked())

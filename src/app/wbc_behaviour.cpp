@@ -78,6 +78,23 @@ void WbcBehaviour::limit_reach(int leg) {
   ++reach_ticks_;
 }
 
+void WbcBehaviour::limit_base_height(double base_z) {
+  const model::Data& d = controller_.data();
+  double excess = 0.0;
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    if (phase_[leg] != ContactPhase::kStance || !ref_.stance[leg]) continue;
+    const Eigen::Vector3d hfe = d.o_p[model_.leg_joints[leg][1] + 1];
+    excess = std::max(excess, (d.foot_position[leg] - hfe).norm() - reach_[leg]);
+  }
+  if (!(excess > 0.0)) return;
+  const double cap = base_z - excess;
+  if (ref_.base_position.z() <= cap) return;
+  ref_.base_position.z() = cap;
+  ref_.base_velocity.z() = std::min(ref_.base_velocity.z(), 0.0);
+  ref_.base_acceleration.z() = std::min(ref_.base_acceleration.z(), 0.0);
+  ++base_lowered_ticks_;
+}
+
 model::ConfigVector WbcBehaviour::q_of(const estimator::BaseState& base,
                                        const JointState& joints) const {
   model::ConfigVector q;
@@ -301,6 +318,7 @@ void WbcBehaviour::update(double t, double dt, const estimator::BaseState& base,
   for (int j = 0; j < core::kNumJoints; ++j) v[6 + j] = joints.qd[j];
   reference_at(t);
   contacts(t, joints);
+  limit_base_height(base.position.z());
   last_ = controller_.update(q, v, ref_);
   if (!last_.ok()) ++qp_failures_;
   for (int j = 0; j < core::kNumJoints; ++j) {

@@ -216,13 +216,29 @@ TEST(WbcScenarioTest, TracksAnOptimizedFlatGroundTrotToTheGoal) {
 // reach 0.57 m): its reference is held within reach (knee 0.5 rad from straight), so the knee is
 // not driven into its limit (without the limit: joint_limit RF_KFE at 5.4 s, DAMP), and the
 // robot walks to the goal.
-TEST(WbcScenarioTest, KeepsASwingFootPlannedBeyondTheLegsReachWithinIt) {
-  const Output o = run_json("--scenario flat --task -1.47,-0.04,0.44 --init learned");
+// The learned plan of a flat task (x, y, yaw) walks to its goal with the named run-report counter
+// engaged.
+void expect_walks_with(double x, double y, double yaw, const std::string& counter) {
+  char task[64];
+  std::snprintf(task, sizeof task, "%.2f,%.2f,%.2f", x, y, yaw);
+  const Output o = run_json(std::string("--scenario flat --task ") + task + " --init learned");
   EXPECT_EQ(o.exit_code, 0) << o.out;
   EXPECT_EQ(json_value(o.out, "final_state"), "WBC") << o.out;
-  EXPECT_GT(json_number(o.out, "reach_limited_ticks"), 0) << o.out;
-  EXPECT_NEAR(json_number(o.out, "base_drift_m"), std::hypot(1.47, 0.04), 0.1) << o.out;
+  EXPECT_GT(json_number(o.out, counter), 0) << o.out;
+  EXPECT_NEAR(json_number(o.out, "base_drift_m"), std::hypot(x, y), 0.1) << o.out;
   expect_clean_loop(o);
+}
+
+TEST(WbcScenarioTest, KeepsASwingFootPlannedBeyondTheLegsReachWithinIt) {
+  expect_walks_with(-1.47, -0.04, 0.44, "reach_limited_ticks");
+}
+
+// A plan whose right front foot lands 0.58 m from its hip and then raises the base (0.516 ->
+// 0.543 m) while that leg stands: the base reference is held down by the leg's excess over its
+// reach, so the stance knee does not straighten into its limit (without: joint_limit RF_KFE at
+// 7.09 s, DAMP), and the robot walks to the goal.
+TEST(WbcScenarioTest, HoldsTheBaseDownWhileAStanceLegIsStretchedPastItsReach) {
+  expect_walks_with(-1.30, 0.64, -0.45, "base_lowered_ticks");
 }
 
 // The same walk planned from the shipped learned initializer (weights/trot_flat.bin): the

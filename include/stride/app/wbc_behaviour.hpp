@@ -73,6 +73,8 @@ class WbcBehaviour {
   std::uint64_t qp_failures() const { return qp_failures_; }
   std::uint64_t slip_ticks() const { return slip_ticks_; }  // stance-foot ticks above slip speed
   std::uint64_t reach_limited_ticks() const { return reach_ticks_; }  // foot-ticks pulled into reach
+  // Ticks on which a stance leg stretched past its reach held the base reference down.
+  std::uint64_t base_lowered_ticks() const { return base_lowered_ticks_; }
   // Each leg's contact phase after the last tick (the state machine of contacts()).
   ContactPhase contact_phase(int leg) const { return phase_[leg]; }
 
@@ -86,6 +88,10 @@ class WbcBehaviour {
   void contacts(double t, const JointState& joints);
   // Pulls a swinging or late foot's reference back into reach_[leg] of its HFE joint.
   void limit_reach(int leg);
+  // A stance leg whose foot is further than reach_[leg] from its HFE joint: the base reference
+  // may not stay above the measured base height less that excess (nor rise), so the base comes
+  // down until the leg is back in reach rather than the knee straightening into its limit.
+  void limit_base_height(double base_z);
   model::ConfigVector q_of(const estimator::BaseState& base, const JointState& joints) const;
 
   const model::Model& model_;
@@ -108,7 +114,7 @@ class WbcBehaviour {
   std::array<double, model::kNumFeet> reach_{};  // HFE-to-foot distance at reach_knee_rad
   model::JointVector tau_cmd_ = model::JointVector::Zero();
   double pos_err_ = 0.0, rot_err_deg_ = 0.0;
-  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0, slip_ticks_ = 0, reach_ticks_ = 0;
+  std::uint64_t early_ = 0, late_ = 0, qp_failures_ = 0, slip_ticks_ = 0, reach_ticks_ = 0, base_lowered_ticks_ = 0;
   double controller_params_slip_ = 0.15;
 };
 
