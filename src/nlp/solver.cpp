@@ -377,7 +377,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
                                   : " (check the options file " + options.ipopt_options_file + ")"));
   }
   // The Hessian is stride's to choose per Ipopt run (exact_hessian: L-BFGS for the feasibility
-  // phase, then the exact one; the finite-difference Hessian is only built for it), so an options
+  // phase, then the exact one; the Lagrangian's Hessian is only built for it), so an options
   // file must not set hessian_approximation: a setting it made cannot be overwritten.
   // (SetStringValue reports success either way; a setting that did not take shows on reading it
   // back, so both values are tried.)

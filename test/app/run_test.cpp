@@ -212,10 +212,6 @@ TEST(WbcScenarioTest, TracksAnOptimizedFlatGroundTrotToTheGoal) {
   expect_clean_loop(o);
 }
 
-// A plan whose front swing foot lands at a corner of the kinematic box, 0.58 m from its hip (full
-// reach 0.57 m): its reference is held within reach (knee 0.5 rad from straight), so the knee is
-// not driven into its limit (without the limit: joint_limit RF_KFE at 5.4 s, DAMP), and the
-// robot walks to the goal.
 // The learned plan of a flat task (x, y, yaw) walks to its goal with the named run-report counter
 // engaged.
 void expect_walks_with(double x, double y, double yaw, const std::string& counter) {
@@ -229,6 +225,10 @@ void expect_walks_with(double x, double y, double yaw, const std::string& counte
   expect_clean_loop(o);
 }
 
+// A plan whose front swing foot lands at a corner of the kinematic box, 0.58 m from its hip (full
+// reach 0.57 m): its reference is held within reach (knee 0.5 rad from straight), so the knee is
+// not driven into its limit (without the limit: joint_limit RF_KFE at 5.4 s, DAMP), and the
+// robot walks to the goal.
 TEST(WbcScenarioTest, KeepsASwingFootPlannedBeyondTheLegsReachWithinIt) {
   expect_walks_with(-1.47, -0.04, 0.44, "reach_limited_ticks");
 }

@@ -1,5 +1,5 @@
-// The finite-difference Hessian of the Lagrangian against directional differences of its
-// gradient, and a solve with it.
+// The Hessian of the Lagrangian (analytic, the switch times' rows by differences) against
+// directional differences of its gradient, and solves with it.
 #include "stride/nlp/lagrangian_hessian.hpp"
 
 #include <gtest/gtest.h>
@@ -23,7 +23,7 @@ const RobotParams& robot() {
 
 // H v from the stored lower triangle against (grad L(x + e v) - grad L(x - e v)) / 2e at random
 // points (heuristic plus noise), random multipliers and directions: every entry the pattern
-// misses, or any mis-assigned group, shows as a difference.
+// misses, or any wrong analytic block or switch-time entry, shows as a difference.
 // lambda_scale 0 checks the costs' part alone (entries many orders below the constraints',
 // row by row); 1 the whole Lagrangian (against the largest row). The objective is cost_weight
 // times the costs, plus (proximity) a random positive diagonal's 1/2 sum d_i (x_i - c_i)^2, the

@@ -210,8 +210,9 @@ class Formulation {
   // (a switch time, lagrangian_hessian.hpp): only the units that hold it need evaluating.
   void jacobian_rows(const double* x, double* values, const std::uint8_t* row_mask);
   // The constraints' part of the Lagrangian's Hessian, sum_i lambda_i d^2 g_i / dx^2, in the pairs
-  // of variables that are not switch times (exact: with the switch times fixed every row is a
-  // function of a few 3-vectors linear in the variables), added into values[index[i * n + j]] for
+  // of variables that are not switch times (with the switch times fixed every row is a function
+  // of a few 3-vectors linear in the variables, so this is A^T (d^2 G) A; the angular dynamics'
+  // and the terrain's second derivatives by central differences of their analytic first ones), added into values[index[i * n + j]] for
   // i >= j (index: n * n, -1 for a pair not stored). The switch times' rows and columns are not
   // computed (lagrangian_hessian.hpp differences them).
   void constraint_hessian(const double* x, const double* lambda, const int* index, double* values);

@@ -16,7 +16,7 @@
 // entries and the diagonal. Measured (one evaluation, this VM): flat trot 848 variables, 28 switch
 // times, 9648 entries in the lower triangle, 1.7 ms; single pallet walk 1132 variables, 32 switch
 // times, 14607 entries, 3.0 ms; phase durations fixed, 0.5 ms. Differencing every column instead
-// (a greedy coloring, 106 / 116 / 56 groups) took 10.5 / 20.9 / 6.7 ms.
+// (a greedy coloring: 106 / 116 / 56 groups in its last version) took 10.5 / 20.9 / 6.7 ms.
 #pragma once
 
 #include <cstdint>
