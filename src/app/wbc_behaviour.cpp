@@ -87,7 +87,7 @@ void WbcBehaviour::limit_base_height(double base_z) {
     excess = std::max(excess, (d.foot_position[leg] - hfe).norm() - reach_[leg]);
   }
   if (!(excess > 0.0)) return;
-  const double cap = base_z - excess;
+  const double cap = std::max(base_z - excess, ref_.base_position.z() - p_.max_base_lowering_m);
   if (ref_.base_position.z() <= cap) return;
   ref_.base_position.z() = cap;
   ref_.base_velocity.z() = std::min(ref_.base_velocity.z(), 0.0);

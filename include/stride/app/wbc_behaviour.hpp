@@ -34,6 +34,9 @@ struct WbcBehaviourParams {
   // would drive the knee straight into its limit, at speed (a plan's foothold at a corner of the
   // kinematic box can lie 0.58 m from the hip, full reach being 0.57 m).
   double reach_knee_rad = 0.5;
+  // A stance leg past that reach holds the base reference down (limit_base_height), by at most
+  // this much below the motion's own reference.
+  double max_base_lowering_m = 0.05;
   double torque_residual_nm = 6.0;   // KFE torque beyond the WBC's that signals a touchdown
   double slip_joint_kd = 3.0;        // joint damping of a leg whose stance foot slips
   // kPlan: a foot further than this (horizontally) from the plan's start foothold steps onto it
@@ -90,7 +93,9 @@ class WbcBehaviour {
   void limit_reach(int leg);
   // A stance leg whose foot is further than reach_[leg] from its HFE joint: the base reference
   // may not stay above the measured base height less that excess (nor rise), so the base comes
-  // down until the leg is back in reach rather than the knee straightening into its limit.
+  // down until the leg is back in reach rather than the knee straightening into its limit; never
+  // more than max_base_lowering_m below the motion's reference (a foot wrongly taken for standing
+  // cannot lower the base without end).
   void limit_base_height(double base_z);
   model::ConfigVector q_of(const estimator::BaseState& base, const JointState& joints) const;
 
