@@ -912,6 +912,7 @@ int train_eval(int argc, char** argv) {
       .option("pallet", "X,Y,YAW", "pallet pose (the learned guesses are moved to it)", "0,0,0")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
       .flag("no-heuristic-project", "leave out the heuristic guess under the projection's stop rule")
+      .flag("no-heuristic", "leave out the heuristic's costed solve (for a learned-only evaluation of many tasks: it is the slow one, about 1.5 s a task on the pallets)")
       .flag("json", "print the comparison as JSON");
   int code = 0;
   if (!args.parse(argc, argv, 3, code)) return code;
@@ -926,7 +927,8 @@ int train_eval(int argc, char** argv) {
   struct Entry {
     std::string name, weights;
   };
-  std::vector<Entry> entries = {{"heuristic", ""}};
+  std::vector<Entry> entries;
+  if (!args.flag_set("no-heuristic")) entries.push_back({"heuristic", ""});
   // The heuristic guess under the learned guesses' stop rule (projection, first feasible iterate):
   // the same rule for both, so iteration counts compare like with like.
   if (!args.flag_set("no-heuristic-project")) entries.push_back({"heuristic_project", ""});
@@ -941,6 +943,7 @@ int train_eval(int argc, char** argv) {
   }
   const std::string shipped = resolve_data_path("weights/" + learn::weights_name(p.spec) + ".bin");
   if (!args.flag_set("no-shipped")) entries.push_back({"learned", "embedded"});
+  if (entries.empty()) throw UsageError("nothing to evaluate: every initializer is left out");
 
   // Held out means solved by no training: refuse the seed any given weights were trained on.
   const long seed = args.get_int("seed", 0, 1L << 40);
@@ -958,7 +961,9 @@ int train_eval(int argc, char** argv) {
     threshold = args.get_double("threshold", 1e-12, 1e30);
   } else {
     std::optional<double> t = read_report(shipped, "cost_threshold");
-    for (size_t i = entries.size(); !t && i-- > 1;) t = read_report(entries[i].weights, "cost_threshold");
+    for (size_t i = entries.size(); !t && i-- > 0;) {
+      if (!entries[i].weights.empty() && entries[i].weights != "embedded") t = read_report(entries[i].weights, "cost_threshold");
+    }
     if (!t) throw UsageError("no cost threshold: give --threshold (no " + shipped + ".txt)");
     threshold = *t;
   }

@@ -119,6 +119,15 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
                                       "/net.bin --no-shipped --out " + dir + "/eval");
   EXPECT_EQ(same_seed.exit_code, 2);
   EXPECT_NE(same_seed.out.find("trained on"), std::string::npos) << same_seed.out;
+  // A learned-only evaluation: the given net alone (the threshold: the shipped net's report).
+  const Output only = run_stride("train eval --env flat --tasks 2 --seed 6 --weights " + dir +
+                                 "/net.bin --no-shipped --no-heuristic --no-heuristic-project --json --out " + dir + "/eval1");
+  EXPECT_EQ(only.exit_code, 0) << only.out;
+  EXPECT_NE(only.out.find("\"name\": \"cycle1\""), std::string::npos) << only.out;
+  EXPECT_EQ(only.out.find("\"name\": \"heuristic"), std::string::npos) << only.out;
+  const Output none = run_stride("train eval --env flat --tasks 2 --seed 6 --no-shipped --no-heuristic --no-heuristic-project --out " + dir + "/eval2");
+  EXPECT_EQ(none.exit_code, 2);
+  EXPECT_NE(none.out.find("nothing to evaluate"), std::string::npos) << none.out;
   fs::remove_all(dir);
 }
 
