@@ -38,6 +38,11 @@ Eigen::Matrix3d yaw_rotation(double yaw) {
   return Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
 
+// The position of a leg's HFE joint in data (the joint's child body: joint index + 1).
+Eigen::Vector3d hfe_position(const model::Model& model, const model::Data& data, int leg) {
+  return data.o_p[model.leg_joints[leg][1] + 1];
+}
+
 }  // namespace
 
 WbcBehaviour::WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_params,
@@ -58,14 +63,14 @@ WbcBehaviour::WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_
       q[6] = 1.0;  // identity quaternion (x, y, z, w)
       q[7 + model_.leg_joints[leg][2]] = sign * p_.reach_knee_rad;
       model::foot_jacobians(model_, data, q);
-      const double d = (data.foot_position[leg] - data.o_p[model_.leg_joints[leg][1] + 1]).norm();
+      const double d = (data.foot_position[leg] - hfe_position(model_, data, leg)).norm();
       reach_[leg] = std::min(reach_[leg], d);
     }
   }
 }
 
 void WbcBehaviour::limit_reach(int leg) {
-  const Eigen::Vector3d hfe = controller_.data().o_p[model_.leg_joints[leg][1] + 1];
+  const Eigen::Vector3d hfe = hfe_position(model_, controller_.data(), leg);
   const Eigen::Vector3d r = ref_.foot_position[leg] - hfe;
   const double d = r.norm();
   if (!(d > reach_[leg])) return;
@@ -83,8 +88,7 @@ void WbcBehaviour::limit_base_height(double base_z) {
   double excess = 0.0;
   for (int leg = 0; leg < model::kNumFeet; ++leg) {
     if (phase_[leg] != ContactPhase::kStance || !ref_.stance[leg]) continue;
-    const Eigen::Vector3d hfe = d.o_p[model_.leg_joints[leg][1] + 1];
-    excess = std::max(excess, (d.foot_position[leg] - hfe).norm() - reach_[leg]);
+    excess = std::max(excess, (d.foot_position[leg] - hfe_position(model_, d, leg)).norm() - reach_[leg]);
   }
   if (!(excess > 0.0)) return;
   const double cap = std::max(base_z - excess, ref_.base_position.z() - p_.max_base_lowering_m);

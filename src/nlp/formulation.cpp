@@ -66,6 +66,26 @@ struct Lin3 {
   }
 };
 
+// The elementary rotations about x (roll), y (pitch), z (yaw) and their first and second
+// derivatives in their angle.
+struct AxisRotations {
+  double cr, sr, cp, sp, cy, sy;
+  Eigen::Matrix3d rx, drx, ddrx, ry, dry, ddry, rz, drz, ddrz;
+  explicit AxisRotations(const Eigen::Vector3d& a)
+      : cr(std::cos(a.x())), sr(std::sin(a.x())), cp(std::cos(a.y())), sp(std::sin(a.y())),
+        cy(std::cos(a.z())), sy(std::sin(a.z())) {
+    rx << 1, 0, 0, 0, cr, -sr, 0, sr, cr;
+    drx << 0, 0, 0, 0, -sr, -cr, 0, cr, -sr;
+    ddrx << 0, 0, 0, 0, -cr, sr, 0, -sr, -cr;
+    ry << cp, 0, sp, 0, 1, 0, -sp, 0, cp;
+    dry << -sp, 0, cp, 0, 0, 0, -cp, 0, -sp;
+    ddry << -cp, 0, -sp, 0, 0, 0, sp, 0, -cp;
+    rz << cy, -sy, 0, sy, cy, 0, 0, 0, 1;
+    drz << -sy, -cy, 0, cy, -sy, 0, 0, 0, 0;
+    ddrz << -cy, sy, 0, -sy, -cy, 0, 0, 0, 0;
+  }
+};
+
 // Rotation R = Rz(yaw) Ry(pitch) Rx(roll) and the map E from Euler rates to the world angular
 // velocity, with their partial derivatives.
 struct Euler {
@@ -76,16 +96,9 @@ struct Euler {
   std::array<std::array<Eigen::Matrix3d, 3>, 3> dde;
 
   explicit Euler(const Eigen::Vector3d& a) {
-    const double cr = std::cos(a.x()), sr = std::sin(a.x());
-    const double cp = std::cos(a.y()), sp = std::sin(a.y());
-    const double cy = std::cos(a.z()), sy = std::sin(a.z());
-    Eigen::Matrix3d rx, drx, ry, dry, rz, drz;
-    rx << 1, 0, 0, 0, cr, -sr, 0, sr, cr;
-    drx << 0, 0, 0, 0, -sr, -cr, 0, cr, -sr;
-    ry << cp, 0, sp, 0, 1, 0, -sp, 0, cp;
-    dry << -sp, 0, cp, 0, 0, 0, -cp, 0, -sp;
-    rz << cy, -sy, 0, sy, cy, 0, 0, 0, 1;
-    drz << -sy, -cy, 0, cy, -sy, 0, 0, 0, 0;
+    const AxisRotations q(a);
+    const double cp = q.cp, sp = q.sp, cy = q.cy, sy = q.sy;
+    const Eigen::Matrix3d &rx = q.rx, &drx = q.drx, &ry = q.ry, &dry = q.dry, &rz = q.rz, &drz = q.drz;
     r = rz * ry * rx;
     dr[0] = rz * ry * drx;
     dr[1] = rz * dry * rx;
@@ -107,19 +120,9 @@ struct Euler {
 
 // The second derivatives of R: ddr[j][k] = d^2 R / (d a_j d a_k), symmetric in j, k.
 std::array<std::array<Eigen::Matrix3d, 3>, 3> rotation_second_derivatives(const Eigen::Vector3d& a) {
-  const double cr = std::cos(a.x()), sr = std::sin(a.x());
-  const double cp = std::cos(a.y()), sp = std::sin(a.y());
-  const double cy = std::cos(a.z()), sy = std::sin(a.z());
-  Eigen::Matrix3d rx, drx, ddrx, ry, dry, ddry, rz, drz, ddrz;
-  rx << 1, 0, 0, 0, cr, -sr, 0, sr, cr;
-  drx << 0, 0, 0, 0, -sr, -cr, 0, cr, -sr;
-  ddrx << 0, 0, 0, 0, -cr, sr, 0, -sr, -cr;
-  ry << cp, 0, sp, 0, 1, 0, -sp, 0, cp;
-  dry << -sp, 0, cp, 0, 0, 0, -cp, 0, -sp;
-  ddry << -cp, 0, -sp, 0, 0, 0, sp, 0, -cp;
-  rz << cy, -sy, 0, sy, cy, 0, 0, 0, 1;
-  drz << -sy, -cy, 0, cy, -sy, 0, 0, 0, 0;
-  ddrz << -cy, sy, 0, -sy, -cy, 0, 0, 0, 0;
+  const AxisRotations q(a);
+  const Eigen::Matrix3d &rx = q.rx, &drx = q.drx, &ddrx = q.ddrx, &ry = q.ry, &dry = q.dry, &ddry = q.ddry,
+                        &rz = q.rz, &drz = q.drz, &ddrz = q.ddrz;
   std::array<std::array<Eigen::Matrix3d, 3>, 3> dd;
   dd[0][0] = rz * ry * ddrx;
   dd[1][1] = rz * ddry * rx;
