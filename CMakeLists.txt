@@ -53,7 +53,7 @@ stride_module(config DEPS stride_core PRIVATE_DEPS yaml-cpp tinyxml2::tinyxml2)
 stride_module(model DEPS stride_config Eigen3::Eigen)
 stride_module(can DEPS stride_core)
 stride_module(terrain DEPS stride_core Eigen3::Eigen)
-stride_module(nlp DEPS stride_terrain stride_model stride_core PRIVATE_DEPS PkgConfig::IPOPT)
+stride_module(nlp DEPS stride_terrain stride_model stride_core PRIVATE_DEPS PkgConfig::IPOPT cholmod)
 stride_module(learn DEPS stride_nlp stride_core Eigen3::Eigen)
 # Trained initializers: weights/<gait>_<terrain>.bin become arrays in the executable at build time
 # (CONVENTIONS 7); nothing generated is checked in.

@@ -7,7 +7,7 @@ JOBS ?= 2
 # pallet NLPs (stride plan, 3 runs each), ATLAS 20.6 ms per iteration against 22-24 ms for the
 # reference BLAS and 21-28 ms (noisy) for OpenBLAS serial, and Debian's alternatives prefer ATLAS
 # once it is installed.
-DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev \
+DEB_PACKAGES := cmake g++ make pkg-config ccache libeigen3-dev libyaml-cpp-dev libtinyxml2-dev libsuitesparse-dev \
                 libgtest-dev libgmock-dev libode-dev gnuplot-nox coinor-libipopt-dev \
                 libatlas3-base
 

@@ -48,6 +48,8 @@ int bench_nlp(const Args& args) {
   const bool json = args.flag_set("json");
   const std::string low_rank = args.get_choice("low-rank", {"extended", "sherman-morrison"});
   const bool extended = low_rank == "extended";
+  const std::string linear = args.get_choice("linear-solver", {"ldl", "mumps"});
+  const nlp::LinearSolver linear_solver = linear == "ldl" ? nlp::LinearSolver::kSparseLdl : nlp::LinearSolver::kMumps;
   const std::string hessian = args.get_choice("hessian", {"auto", "limited-memory", "exact"});
   // auto: per row as stride plan chooses (nlp::costed_solve_uses_exact_hessian).
   auto exact_for = [&](terrain::TerrainKind env, bool costs) {
@@ -75,6 +77,7 @@ int bench_nlp(const Args& args) {
         timed.max_iter = 100;
         timed.two_phase = false;  // one Ipopt run of 100 iterations, with the costs if any
         timed.low_rank_extended = extended;
+        timed.linear_solver = linear_solver;
         timed.exact_hessian = exact_for(env, costs);
         timed.ipopt_options_file = options_file;
         nlp::Solver timer(problem, timed);
@@ -97,6 +100,7 @@ int bench_nlp(const Args& args) {
                                                         : again.solve_ms;
         nlp::SolverOptions whole;
         whole.low_rank_extended = extended;
+        whole.linear_solver = linear_solver;
         whole.exact_hessian = exact_for(env, costs);
         whole.ipopt_options_file = options_file;
         nlp::Solver solver(problem, whole);
@@ -119,6 +123,7 @@ int bench_nlp(const Args& args) {
     nlp::Formulation problem(spec, robot, flat);
     nlp::SolverOptions whole;
     whole.low_rank_extended = extended;
+    whole.linear_solver = linear_solver;
     whole.exact_hessian = exact_for(terrain::TerrainKind::kFlat, c == 1);
     whole.ipopt_options_file = options_file;
     nlp::Solver solver(problem, whole);
@@ -142,7 +147,7 @@ int bench_nlp(const Args& args) {
 
   if (json) {
     JsonWriter w;
-    w.begin_object().field("bench", "nlp").field("hessian", hessian).field("low_rank", low_rank);
+    w.begin_object().field("bench", "nlp").field("hessian", hessian).field("low_rank", low_rank).field("linear_solver", linear);
     w.key("rows").begin_array();
     for (const Row& r : rows) {
       w.begin_object()
@@ -174,11 +179,11 @@ int bench_nlp(const Args& args) {
     std::printf("%s\n", w.str().c_str());
     return 0;
   }
-  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, MUMPS; Hessian %s: L-BFGS with "
+  std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, KKT systems by %s; Hessian %s: L-BFGS with "
               "the %s KKT solve, or exact (analytic; the switch times' rows by differences of the analytic gradients), "
               "after an L-BFGS feasibility phase in the whole solve); per-iteration ms over 100 "
               "iterations; solve from the heuristic\n",
-              hessian.c_str(), low_rank.c_str());
+              linear == "ldl" ? "stride's LDL^T" : "MUMPS", hessian.c_str(), low_rank.c_str());
   std::printf("%-14s %-8s %-6s %5s %-7s | %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
               "variant", "env", "costs", "vars", "hessian", "first ms", "mean ms", "re first", "re mean",
               "iters", "solve ms", "status");

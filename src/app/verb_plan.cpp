@@ -107,6 +107,7 @@ int verb_plan(int argc, char** argv) {
       .option("projection-cost", "W", "learned: weight of the costs in the projection (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
+      .option("linear-solver", "SOLVER", "how Ipopt factorizes its KKT systems: ldl (stride's supernodal LDL^T, see README) or mumps", "ldl")
       .option("hessian", "KIND", "auto (exact for a costed solve on flat ground, else L-BFGS), limited-memory (L-BFGS) or exact (analytic; the switch times' rows and columns by differences of the analytic constraint gradients; after an L-BFGS feasibility phase; see README)", "auto")
       .option("ipopt-options", "FILE", "an Ipopt options file read after stride's settings (none by default)")
       .option("board", "DIR", "board directory", "boards/anymal_c")
@@ -150,6 +151,8 @@ int verb_plan(int argc, char** argv) {
   options.max_iter = iters;
   options.print_level = static_cast<int>(args.get_int("print-level", 0, 12));
   options.low_rank_extended = args.get_choice("low-rank", {"extended", "sherman-morrison"}) == "extended";
+  options.linear_solver = args.get_choice("linear-solver", {"ldl", "mumps"}) == "ldl" ? nlp::LinearSolver::kSparseLdl
+                                                                                     : nlp::LinearSolver::kMumps;
   if (args.has("ipopt-options")) options.ipopt_options_file = args.get("ipopt-options");
   // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
@@ -220,6 +223,7 @@ int verb_plan(int argc, char** argv) {
         .field("jacobian_nonzeros", problem.jacobian_nonzeros())
         .field("init", init)
         .field("hessian", options.exact_hessian ? "exact" : "limited-memory")
+        .field("linear_solver", nlp::linear_solver_name(options.linear_solver))
         .field("init_ms", init_ms)
         .field("init_violation", init_violation);
     w.key("init_violation_by_block").begin_object();

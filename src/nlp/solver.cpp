@@ -15,6 +15,7 @@
 #include "stride/core/clock.hpp"
 #include "stride/nlp/lagrangian_hessian.hpp"
 #include "stride/nlp/scenario.hpp"
+#include "ma27_shim.hpp"
 
 namespace stride::nlp {
 
@@ -30,6 +31,10 @@ const char* status_name(SolveStatus status) {
       return "error";
   }
   return "error";
+}
+
+const char* linear_solver_name(LinearSolver solver) {
+  return solver == LinearSolver::kSparseLdl ? "ldl" : "mumps";
 }
 
 SolveStatus map_ipopt_status(int s) {
@@ -346,7 +351,20 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   o.SetNumericValue("max_cpu_time", 1e9);
   o.SetStringValue("jacobian_approximation", "exact");
   o.SetStringValue("hessian_approximation", options.exact_hessian ? "exact" : "limited-memory");
-  o.SetStringValue("linear_solver", "mumps");
+  if (options.linear_solver == LinearSolver::kSparseLdl) {
+    // SparseLdl (sparse_ldl.hpp) through Ipopt's MA27 interface (ma27_shim.cpp). Its pivots are
+    // not scaled or exchanged, so the constraints' block is always regularized (delta_c > 0,
+    // Ipopt's smallest: 1e-8 mu^0.25), which keeps the KKT matrix quasi-definite where the
+    // Hessian block is convex; without it the zero pivots of equality rows made Ipopt
+    // refactorize with a perturbation in about one factorization in ten, and two of 8 flat
+    // tasks took 52-54 iterations instead of 32-43 (README, "The KKT solver").
+    register_sparse_ldl();
+    o.SetStringValue("linear_solver", "ma27");
+    o.SetStringValue("linear_system_scaling", "none");
+    o.SetStringValue("perturb_always_cd", "yes");
+  } else {
+    o.SetStringValue("linear_solver", "mumps");
+  }
   o.SetStringValue("nlp_scaling_method", "user-scaling");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");

@@ -246,6 +246,33 @@ TEST(SolverTest, TimeLimitIsPerSolve) {
   EXPECT_LE(r.iterations, 1);
 }
 
+// The two KKT solvers (SparseLdl through Ipopt's MA27 interface, and MUMPS) are two ways to the
+// same Newton steps: flat ground's costed solve (exact Hessian) ends at the same optimum.
+TEST(SolverTest, BothLinearSolversReachTheSameOptimum) {
+  const terrain::HeightMap flat;
+  ProblemSpec spec = scenario_spec(terrain::TerrainKind::kFlat, true);
+  Formulation nlp(spec, robot(), flat);
+  Task task;
+  task.start = Eigen::Vector3d(-1.0, 0.2, 0.1);
+  nlp.set_task(task);
+  Eigen::VectorXd x0(nlp.num_variables());
+  nlp.heuristic(x0);
+  SolveResult result[2];
+  for (int k = 0; k < 2; ++k) {
+    SolverOptions options;
+    options.exact_hessian = true;
+    options.linear_solver = k == 0 ? LinearSolver::kSparseLdl : LinearSolver::kMumps;
+    Solver solver(nlp, options);
+    result[k] = solver.solve(x0);
+    EXPECT_EQ(result[k].status, SolveStatus::kConverged) << linear_solver_name(options.linear_solver);
+    EXPECT_LE(result[k].max_violation, 1e-4) << linear_solver_name(options.linear_solver);
+  }
+  EXPECT_NEAR(result[0].cost, result[1].cost, 1e-5 * result[1].cost);
+  EXPECT_LE(std::abs(result[0].iterations - result[1].iterations), 3);
+  EXPECT_STREQ(linear_solver_name(LinearSolver::kSparseLdl), "ldl");
+  EXPECT_STREQ(linear_solver_name(LinearSolver::kMumps), "mumps");
+}
+
 TEST(SolverTest, FlatTrotConvergesFromTheHeuristic) {
   const terrain::HeightMap flat;
   ProblemSpec spec = flat_spec();

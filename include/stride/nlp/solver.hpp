@@ -25,7 +25,17 @@ SolveStatus map_ipopt_status(int ipopt_status);
 // are not resumed into or merged with new ones. 1: every solve starts with zero constraint
 // multipliers and no MC64 matching. 2: the edge cost leaves out the footholds the task fixes (the
 // same plans, lower costs where a foot starts near an edge).
-inline constexpr int kSolverSettingsRevision = 2;
+// 3: the KKT systems solved by SparseLdl instead of MUMPS, with the constraints' block always
+// regularized.
+inline constexpr int kSolverSettingsRevision = 3;
+
+// How Ipopt factorizes its KKT systems: SparseLdl (sparse_ldl.hpp: a supernodal LDL^T without
+// pivoting, behind Ipopt's MA27 interface) or Debian's MUMPS 5.5 (sequential). Measured (README,
+// "The KKT solver"): a factorization and a solve 2-3 times and 5-7 times cheaper; the costed
+// solves from the heuristic take 0.6-0.7 times the time (flat ground, 50 tasks: the same mean
+// iterations and costs) and 0.5 times on the pallets.
+enum class LinearSolver { kSparseLdl, kMumps };
+const char* linear_solver_name(LinearSolver solver);  // "ldl", "mumps"
 
 struct SolverOptions {
   int max_iter = 100;
@@ -76,6 +86,7 @@ struct SolverOptions {
   // iterations each): flat 18.4 -> 12.2 ms and single pallet 31.7 -> 17.9 ms per iteration, the
   // same iteration counts.
   bool low_rank_extended = true;
+  LinearSolver linear_solver = LinearSolver::kSparseLdl;
   // An Ipopt options file read after the options above (they can be overridden there, e.g. to
   // try MUMPS settings); empty: none. Ipopt's own default, ./ipopt.opt, is never read, so the
   // directory a planner is started in cannot change how it plans.
