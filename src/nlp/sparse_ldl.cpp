@@ -13,6 +13,7 @@ namespace stride::nlp {
 
 namespace {
 constexpr int kPanel = 32;  // columns factored one by one before a blocked update
+constexpr int kNarrow = 8;  // supernodes at most this wide take the plain loops
 using Matrix = Eigen::Map<Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
 using ConstMatrix = Eigen::Map<const Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
 }  // namespace
@@ -34,7 +35,14 @@ struct SparseLdl::Impl {
   int negative = 0, floored = 0;
   double flops = 0.0;
 
+  double floor_ = 0.0;
+
   void factor(const double* values, double floor);
+  void factor_narrow(int s);
+  void factor_wide(int s);
+  template <class F>
+  void for_each_target_column(int s, F&& f);
+  double pivot(double value, int column);  // floored and counted; stored in d
   void solve(double* rhs) const;
 };
 
@@ -126,7 +134,7 @@ SparseLdl::SparseLdl(int n, int nz, const int* rows, const int* cols, bool one_b
     for (int j = m.super[s]; j < m.super[s + 1]; ++j) m.col_super[j] = s;
     const int nscol = m.super[s + 1] - m.super[s];
     const size_t below = static_cast<size_t>(m.pi[s + 1] - m.pi[s] - nscol);
-    largest_update = std::max(largest_update, below * below);
+    largest_update = std::max(largest_update, below * below);  // (a narrow one uses below)
     widest = std::max({widest, static_cast<int>(below) * nscol, nscol * kPanel});
   }
   m.entry.resize(nz);
@@ -168,78 +176,131 @@ double SparseLdl::flops() const { return impl_->flops; }
 
 // Right-looking: each supernode is factored once every update from its descendants has been
 // subtracted from it, then sends its own update L21 D L21^T to the supernodes its rows belong to.
+double SparseLdl::Impl::pivot(double value, int column) {
+  if (!(std::abs(value) >= floor_)) {  // also a NaN
+    value = value < 0.0 ? -floor_ : floor_;
+    ++floored;
+  }
+  if (value < 0.0) ++negative;
+  d[column] = value;
+  return value;
+}
+
 void SparseLdl::Impl::factor(const double* values, double floor) {
   std::fill(x.begin(), x.end(), 0.0);
   for (int k = 0; k < nz; ++k) x[entry[k]] += values[k];
   negative = 0;
   floored = 0;
+  floor_ = floor;
   for (int s = 0; s < nsuper; ++s) {
-    const int k1 = super[s], nscol = super[s + 1] - k1;
-    const int nsrow = pi[s + 1] - pi[s], below = nsrow - nscol;
-    Matrix block(x.data() + px[s], nsrow, nscol, Eigen::OuterStride<>(nsrow));
-    // The diagonal block, L11 D11 L11^T = A11, in panels of kPanel columns: each panel column by
-    // column, then the rest of the block updated by one product (the relaxed supernodes near the
-    // root are a few hundred columns wide).
-    for (int p0 = 0; p0 < nscol; p0 += kPanel) {
-      const int pb = std::min(kPanel, nscol - p0), p1 = p0 + pb;
-      for (int j = p0; j < p1; ++j) {
-        double pivot = block(j, j);
-        if (!(std::abs(pivot) >= floor)) {  // also a NaN
-          pivot = pivot < 0.0 ? -floor : floor;
-          ++floored;
-        }
-        if (pivot < 0.0) ++negative;
-        d[k1 + j] = pivot;
-        block(j, j) = 1.0;
-        const int rest = nscol - j - 1;
-        if (rest == 0) continue;
-        auto column = block.col(j).segment(j + 1, rest);
-        column /= pivot;
-        const int right = p1 - j - 1;  // the panel's columns right of j
-        if (right > 0) {
-          block.block(j + 1, j + 1, rest, right).noalias() -= column * (column.head(right).transpose() * pivot);
-        }
-      }
-      const int rest = nscol - p1;
-      if (rest == 0) continue;
-      Matrix lp(x.data() + px[s] + p1 + static_cast<size_t>(p0) * nsrow, rest, pb, Eigen::OuterStride<>(nsrow));
-      Matrix wp(scaled.data(), rest, pb, Eigen::OuterStride<>(rest));
-      wp = lp * Eigen::Map<const Eigen::VectorXd>(d.data() + k1 + p0, pb).asDiagonal();
-      block.block(p1, p1, rest, rest).triangularView<Eigen::Lower>() -= lp * wp.transpose();
-    }
-    if (below == 0) continue;
-    // L21 D11 = A21 L11^-T =: W (kept for the update), then L21 = W D11^-1.
-    Matrix l21(x.data() + px[s] + nscol, below, nscol, Eigen::OuterStride<>(nsrow));
-    block.topRows(nscol).transpose().triangularView<Eigen::UnitUpper>().solveInPlace<Eigen::OnTheRight>(l21);
-    Matrix w(scaled.data(), below, nscol, Eigen::OuterStride<>(below));
-    w = l21;
-    l21 = l21 * Eigen::Map<const Eigen::VectorXd>(d.data() + k1, nscol).cwiseInverse().asDiagonal();
-    // The update C = L21 D11 L21^T = L21 W^T (lower triangle), subtracted from the ancestors.
-    Matrix c(update.data(), below, below, Eigen::OuterStride<>(below));
-    c.triangularView<Eigen::Lower>() = l21 * w.transpose();
-    const int* rows_below = index.data() + pi[s] + nscol;
-    int i = 0;
-    while (i < below) {
-      const int t = col_super[rows_below[i]];
-      const int t_end = super[t + 1];
-      int i2 = i;
-      while (i2 < below && rows_below[i2] < t_end) ++i2;
-      const int t_rows = pi[t + 1] - pi[t];
-      // Where rows_below[i..] sit in t's rows (a subset of them; both ascending).
-      const int* t_index = index.data() + pi[t];
-      for (int ii = i, q = 0; ii < below; ++ii) {
-        while (t_index[q] != rows_below[ii]) ++q;
-        relative[ii] = q;
-      }
-      double* target = x.data() + px[t];
-      for (int jj = i; jj < i2; ++jj) {
-        double* column = target + static_cast<size_t>(rows_below[jj] - super[t]) * t_rows;
-        const double* from = update.data() + static_cast<size_t>(jj) * below;
-        for (int ii = jj; ii < below; ++ii) column[relative[ii]] -= from[ii];
-      }
-      i = i2;
+    const int nscol = super[s + 1] - super[s];
+    if (nscol <= kNarrow) {
+      factor_narrow(s);
+    } else {
+      factor_wide(s);
     }
   }
+}
+
+// Calls f(jj, column) for each row jj of supernode s's rows below its diagonal block, with the
+// ancestor's column that row is (row jj of the update is column jj of it, which belongs to one
+// ancestor), after setting relative[jj..] to where the rows jj.. sit in that ancestor (its rows
+// include them; both ascending).
+template <class F>
+void SparseLdl::Impl::for_each_target_column(int s, F&& f) {
+  const int nscol = super[s + 1] - super[s];
+  const int below = pi[s + 1] - pi[s] - nscol;
+  const int* rows_below = index.data() + pi[s] + nscol;
+  for (int i = 0; i < below;) {
+    const int t = col_super[rows_below[i]];
+    const int t_rows = pi[t + 1] - pi[t];
+    const int* t_index = index.data() + pi[t];
+    for (int ii = i, q = 0; ii < below; ++ii) {
+      while (t_index[q] != rows_below[ii]) ++q;
+      relative[ii] = q;
+    }
+    double* target = x.data() + px[t];
+    for (; i < below && rows_below[i] < super[t + 1]; ++i) {
+      f(i, target + static_cast<size_t>(rows_below[i] - super[t]) * t_rows);
+    }
+  }
+}
+
+// Most supernodes are a few columns wide (KKT matrices: 95 % have at most 4): plain loops, with
+// the update computed column by column straight into the ancestors (no packing for a product).
+void SparseLdl::Impl::factor_narrow(int s) {
+  const int k1 = super[s], nscol = super[s + 1] - k1;
+  const int nsrow = pi[s + 1] - pi[s], below = nsrow - nscol;
+  double* block = x.data() + px[s];
+  for (int j = 0; j < nscol; ++j) {  // left-looking within the supernode, rows j.. of column j
+    double* cj = block + static_cast<size_t>(j) * nsrow;
+    for (int k = 0; k < j; ++k) {
+      const double* ck = block + static_cast<size_t>(k) * nsrow;
+      const double w = ck[j] * d[k1 + k];
+      for (int i = j; i < nsrow; ++i) cj[i] -= ck[i] * w;
+    }
+    const double inverse = 1.0 / pivot(cj[j], k1 + j);
+    cj[j] = 1.0;
+    for (int i = j + 1; i < nsrow; ++i) cj[i] *= inverse;
+  }
+  if (below == 0) return;
+  const double* l21 = block + nscol;  // L21(i, k) = l21[i + k * nsrow]
+  double* sum = update.data();
+  double w[kNarrow];
+  for_each_target_column(s, [&](int jj, double* column) {
+    for (int k = 0; k < nscol; ++k) w[k] = l21[jj + static_cast<size_t>(k) * nsrow] * d[k1 + k];
+    for (int ii = jj; ii < below; ++ii) sum[ii] = l21[ii] * w[0];
+    for (int k = 1; k < nscol; ++k) {
+      const double* lk = l21 + static_cast<size_t>(k) * nsrow;
+      for (int ii = jj; ii < below; ++ii) sum[ii] += lk[ii] * w[k];
+    }
+    for (int ii = jj; ii < below; ++ii) column[relative[ii]] -= sum[ii];
+  });
+}
+
+
+// Wide supernodes (the relaxed ones near the root are a few hundred columns): the diagonal block
+// L11 D11 L11^T = A11 in panels of kPanel columns (each panel column by column, then the rest of
+// the block by one product), L21 by a triangular solve, the update C = L21 D11 L21^T by one
+// product, then scattered.
+void SparseLdl::Impl::factor_wide(int s) {
+  const int k1 = super[s], nscol = super[s + 1] - k1;
+  const int nsrow = pi[s + 1] - pi[s], below = nsrow - nscol;
+  Matrix block(x.data() + px[s], nsrow, nscol, Eigen::OuterStride<>(nsrow));
+  for (int p0 = 0; p0 < nscol; p0 += kPanel) {
+    const int pb = std::min(kPanel, nscol - p0), p1 = p0 + pb;
+    for (int j = p0; j < p1; ++j) {
+      const double value = pivot(block(j, j), k1 + j);
+      block(j, j) = 1.0;
+      const int rest = nscol - j - 1;
+      if (rest == 0) continue;
+      auto column = block.col(j).segment(j + 1, rest);
+      column /= value;
+      const int right = p1 - j - 1;  // the panel's columns right of j
+      if (right > 0) {
+        block.block(j + 1, j + 1, rest, right).noalias() -= column * (column.head(right).transpose() * value);
+      }
+    }
+    const int rest = nscol - p1;
+    if (rest == 0) continue;
+    Matrix lp(x.data() + px[s] + p1 + static_cast<size_t>(p0) * nsrow, rest, pb, Eigen::OuterStride<>(nsrow));
+    Matrix wp(scaled.data(), rest, pb, Eigen::OuterStride<>(rest));
+    wp = lp * Eigen::Map<const Eigen::VectorXd>(d.data() + k1 + p0, pb).asDiagonal();
+    block.block(p1, p1, rest, rest).triangularView<Eigen::Lower>() -= lp * wp.transpose();
+  }
+  if (below == 0) return;
+  // L21 D11 = A21 L11^-T =: W (kept for the update), then L21 = W D11^-1.
+  Matrix l21(x.data() + px[s] + nscol, below, nscol, Eigen::OuterStride<>(nsrow));
+  block.topRows(nscol).transpose().triangularView<Eigen::UnitUpper>().solveInPlace<Eigen::OnTheRight>(l21);
+  Matrix w(scaled.data(), below, nscol, Eigen::OuterStride<>(below));
+  w = l21;
+  l21 = l21 * Eigen::Map<const Eigen::VectorXd>(d.data() + k1, nscol).cwiseInverse().asDiagonal();
+  Matrix c(update.data(), below, below, Eigen::OuterStride<>(below));
+  c.triangularView<Eigen::Lower>() = l21 * w.transpose();
+  for_each_target_column(s, [&](int jj, double* column) {
+    const double* from = update.data() + static_cast<size_t>(jj) * below;
+    for (int ii = jj; ii < below; ++ii) column[relative[ii]] -= from[ii];
+  });
 }
 
 void SparseLdl::Impl::solve(double* rhs) const {

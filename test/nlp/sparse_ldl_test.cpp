@@ -99,6 +99,33 @@ TEST(SparseLdlTest, SolvesQuasiDefiniteSystemsAndCountsTheConstraintsAsNegativeP
   }
 }
 
+// A dense indefinite matrix is one supernode wider than the narrow path's 8 columns: the panel
+// factorization, the triangular solve and the blocked update; with a sparse part below it, both
+// paths feed each other.
+TEST(SparseLdlTest, WideSupernodesFactorLikeNarrowOnes) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int dense : {12, 45, 80}) {
+    Triplets t = kkt(60, 20, 1e-5, true, 12 + dense);
+    const int first = t.n;
+    t.n += dense;
+    for (int i = 0; i < dense; ++i) {
+      t.add(first + i, first + i, (i % 3 == 0 ? -1.0 : 1.0) * (dense + 1.0 + u(rng)));
+      for (int j = 0; j < i; ++j) t.add(first + i, first + j, u(rng));
+      for (int k = 0; k < 3; ++k) t.add(first + i, (i * 5 + k * 17) % 60, 0.2 * u(rng));
+    }
+    SparseLdl ldl(t.n, static_cast<int>(t.rows.size()), t.rows.data(), t.cols.data(), false);
+    ldl.factor(t.values.data(), 1e-14);
+    ASSERT_EQ(ldl.floored_pivots(), 0) << dense;
+    const Eigen::MatrixXd a = t.dense();
+    EXPECT_EQ(ldl.negative_pivots(), negative_eigenvalues(a)) << dense;
+    Eigen::VectorXd b = Eigen::VectorXd::LinSpaced(t.n, 1.0, -3.0);
+    Eigen::VectorXd x = b;
+    ldl.solve(x.data());
+    EXPECT_LT((a * x - b).norm(), 1e-9 * b.norm()) << dense;
+  }
+}
+
 TEST(SparseLdlTest, GivesTheInertiaOfAnIndefiniteHessianBlock) {
   // A non-convex Hessian block: the pivots' signs are the matrix's inertia (Sylvester), which
   // is what Ipopt checks before it accepts a Newton step.
