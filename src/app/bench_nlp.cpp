@@ -25,6 +25,7 @@ struct Row {
   int variables = 0, timed_iterations = 0, iterations = 0;
   double first_iter_ms = 0, mean_iter_ms = 0, solve_ms = 0;
   double resolve_first_iter_ms = 0, resolve_mean_iter_ms = 0;  // the same Solver again
+  double prepare_ms = 0, whole_prepare_ms = 0;                  // Solver::prepare before them
   std::string status;
   bool exact = false;  // the Hessian of this row's runs
 };
@@ -80,7 +81,10 @@ int bench_nlp(const Args& args) {
         timed.linear_solver = linear_solver;
         timed.exact_hessian = exact_for(env, costs);
         timed.ipopt_options_file = options_file;
+        // Built once and prepared (Solver::prepare: Ipopt's objects and the KKT analyses before
+        // the first iteration), as the planner is onboard; the preparation is reported apart.
         nlp::Solver timer(problem, timed);
+        const double prepare_ms = timer.prepare(x0);
         const nlp::SolveResult& t = timer.solve(x0);
         Row row;
         row.variant = nlp::variant_name(variant);
@@ -89,11 +93,12 @@ int bench_nlp(const Args& args) {
         row.variables = problem.num_variables();
         row.exact = exact_for(env, costs);
         row.timed_iterations = t.iterations;
+        row.prepare_ms = prepare_ms;
         row.first_iter_ms = t.first_iter_ms;
         // Mean over iterations 2..N, so the first (with Ipopt's set-up) is reported on its own.
         row.mean_iter_ms = t.iterations > 1 ? (t.solve_ms - t.first_iter_ms) / (t.iterations - 1) : t.solve_ms;
-        // Onboard the Solver is built once: a re-solve keeps Ipopt's algorithm objects (MUMPS's
-        // analysis is redone, see nlp/solver.cpp), so its first iteration is the one a plan pays.
+        // A re-solve of the same Solver (with MUMPS its analysis is redone every Ipopt run, see
+        // nlp/solver.cpp; SparseLdl's are cached).
         const nlp::SolveResult& again = timer.solve(x0);
         row.resolve_first_iter_ms = again.first_iter_ms;
         row.resolve_mean_iter_ms = again.iterations > 1 ? (again.solve_ms - again.first_iter_ms) / (again.iterations - 1)
@@ -104,6 +109,7 @@ int bench_nlp(const Args& args) {
         whole.exact_hessian = exact_for(env, costs);
         whole.ipopt_options_file = options_file;
         nlp::Solver solver(problem, whole);
+        row.whole_prepare_ms = solver.prepare(x0);
         const nlp::SolveResult& s = solver.solve(x0);
         row.iterations = s.iterations;
         row.solve_ms = s.solve_ms;
@@ -156,6 +162,7 @@ int bench_nlp(const Args& args) {
           .field("costs", r.costs)
           .field("hessian", r.exact ? "exact" : "limited-memory")
           .field("variables", r.variables)
+          .field("prepare_ms", r.prepare_ms)
           .field("first_iter_ms", r.first_iter_ms)
           .field("mean_iter_ms", r.mean_iter_ms)
           .field("resolve_first_iter_ms", r.resolve_first_iter_ms)
@@ -163,6 +170,7 @@ int bench_nlp(const Args& args) {
           .field("timed_iterations", r.timed_iterations)
           .field("iterations", r.iterations)
           .field("solve_ms", r.solve_ms)
+          .field("solve_prepare_ms", r.whole_prepare_ms)
           .field("status", r.status)
           .end_object();
     }
@@ -182,10 +190,11 @@ int bench_nlp(const Args& args) {
   std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, KKT systems by %s; Hessian %s: L-BFGS with "
               "the %s KKT solve, or exact (analytic; the switch times' rows by differences of the analytic gradients), "
               "after an L-BFGS feasibility phase in the whole solve); per-iteration ms over 100 "
-              "iterations; solve from the heuristic\n",
+              "iterations; solve from the heuristic; each solver prepared first (prep: Solver::prepare, "
+              "Ipopt's objects and the KKT analyses)\n",
               linear == "ldl" ? "stride's LDL^T" : "MUMPS", hessian.c_str(), low_rank.c_str());
-  std::printf("%-14s %-8s %-6s %5s %-7s | %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
-              "variant", "env", "costs", "vars", "hessian", "first ms", "mean ms", "re first", "re mean",
+  std::printf("%-14s %-8s %-6s %5s %-7s | %8s %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
+              "variant", "env", "costs", "vars", "hessian", "prep ms", "first ms", "mean ms", "re first", "re mean",
               "iters", "solve ms", "status");
   for (const Row& r : rows) {
     double pf = 0, pm = 0;
@@ -195,9 +204,9 @@ int bench_nlp(const Args& args) {
         pm = r.env == "flat" ? p.flat_mean : p.pallet_mean;
       }
     }
-    std::printf("%-14s %-8s %-6s %5d %-7s | %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %-10s | %s\n",
+    std::printf("%-14s %-8s %-6s %5d %-7s | %8.1f %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %-10s | %s\n",
                 r.variant.c_str(), r.env.c_str(), r.costs ? "yes" : "no", r.variables,
-                r.exact ? "exact" : "L-BFGS",
+                r.exact ? "exact" : "L-BFGS", r.prepare_ms,
                 r.first_iter_ms, r.mean_iter_ms, r.resolve_first_iter_ms, r.resolve_mean_iter_ms,
                 r.iterations, r.solve_ms, r.status.c_str(),
                 r.costs ? (std::to_string(int(pf)) + " / " + std::to_string(int(pm))).c_str() : "");

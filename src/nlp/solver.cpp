@@ -421,6 +421,25 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
 
 Solver::~Solver() = default;
 
+double Solver::prepare(const Eigen::Ref<const Eigen::VectorXd>& x0) {
+  SolverOptions& o = impl_->options;
+  const SolverOptions kept = o;
+  const std::int64_t t0 = core::now_ns();
+  o.max_iter = 1;
+  try {
+    solve(x0);  // the projection, or the L-BFGS run (the first phase of every costed solve)
+    if (kept.exact_hessian && !kept.project_only && impl_->nlp.spec().costs.any()) {
+      o.two_phase = false;  // the Newton run alone
+      solve(x0);
+    }
+  } catch (...) {
+    o = kept;
+    throw;
+  }
+  o = kept;
+  return (core::now_ns() - t0) / 1e6;
+}
+
 const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   Impl& s = *impl_;
   if (x0.size() != s.nlp.num_variables()) {

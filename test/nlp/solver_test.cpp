@@ -246,6 +246,34 @@ TEST(SolverTest, TimeLimitIsPerSolve) {
   EXPECT_LE(r.iterations, 1);
 }
 
+// prepare() builds what a solve needs before its first iteration and changes no result: a
+// prepared solver's costed exact-Hessian solve and projection equal a fresh solver's, and its
+// first iteration no longer holds the KKT matrices' analysis.
+TEST(SolverTest, PreparingChangesNoResult) {
+  const terrain::HeightMap flat;
+  Formulation nlp(scenario_spec(terrain::TerrainKind::kFlat, true), robot(), flat);
+  Task task;
+  task.start = Eigen::Vector3d(-0.9, 0.25, 0.15);
+  nlp.set_task(task);
+  Eigen::VectorXd x0(nlp.num_variables());
+  nlp.heuristic(x0);
+  for (bool project : {false, true}) {
+    SolverOptions options;
+    options.exact_hessian = !project;
+    options.project_only = project;
+    options.max_iter = 60;
+    Solver fresh(nlp, options);
+    const SolveResult a = fresh.solve(x0);
+    Solver prepared(nlp, options);
+    EXPECT_GT(prepared.prepare(x0), 0.0);
+    const SolveResult b = prepared.solve(x0);
+    EXPECT_EQ(a.iterations, b.iterations) << project;
+    EXPECT_EQ(a.status, b.status) << project;
+    EXPECT_LE((a.x - b.x).lpNorm<Eigen::Infinity>(), 1e-9) << project;
+    EXPECT_EQ(b.trace_violation.size(), static_cast<size_t>(b.iterations) + 1) << project;
+  }
+}
+
 // The two KKT solvers (SparseLdl through Ipopt's MA27 interface, and MUMPS) are two ways to the
 // same Newton steps: flat ground's costed solve (exact Hessian) ends at the same optimum.
 TEST(SolverTest, BothLinearSolversReachTheSameOptimum) {

@@ -123,6 +123,13 @@ class Solver {
 
   // Solves from x0 (size nlp.num_variables()) for the formulation's current task.
   const SolveResult& solve(const Eigen::Ref<const Eigen::VectorXd>& x0);
+  // Runs one iteration of each kind of Ipopt run solve() makes with these options (the
+  // projection's, the L-BFGS one's, and with exact_hessian and costs the Newton one's), from x0,
+  // so that Ipopt's algorithm objects and the KKT matrices' analyses (SparseLdl's, cached per
+  // pattern and thread) exist before a solve's first iteration: call it on the thread that will
+  // solve. Later solves give the same results as without it. Returns its wall time in ms;
+  // result() holds its last run's outcome until the next solve.
+  double prepare(const Eigen::Ref<const Eigen::VectorXd>& x0);
   const SolveResult& result() const;
 
  private:
