@@ -523,7 +523,7 @@ double run_fit(const FitConfig& c) {
                "env %s\ncost_threshold %.17g\nautomatic_threshold %.17g\noutcomes %zu\nconverged %d\nkept %zu\n"
                "hidden %s\nactivation %s\nseed %llu\nepochs %d\nbest_epoch %d\ntrain_loss %.6g\n"
                "validation_loss %.6g\ncategory_weights %g,%g,%g,%g,%g\nlayout_hash %016llx\ndata_init %s\n"
-               "data_seed %llu\nlearning_rate %g\nlr_drops %d\ndrop_epochs %s\nwarm_start %s\n",
+               "data_seed %llu\nlearning_rate %g\nlr_drops %d\ndrop_epochs %s\nwarm_start %s\nwarm_renormalize %d\n",
                c.out.c_str(), std::string(terrain::terrain_name(c.env)).c_str(), threshold, auto_threshold,
                recs.size(), conv, good.size(), hidden.c_str(), learn::activation_name(c.options.activation),
                static_cast<unsigned long long>(c.options.seed), report.epochs, report.best_epoch,
@@ -531,7 +531,8 @@ double run_fit(const FitConfig& c) {
                c.category_weights[2], c.category_weights[3], c.category_weights[4],
                static_cast<unsigned long long>(p.nlp.layout_hash()), h.init.c_str(),
                static_cast<unsigned long long>(h.seed), c.options.learning_rate, c.options.lr_drops,
-               drops.empty() ? "-" : drops.c_str(), c.warm_start.empty() ? "-" : c.warm_start.c_str());
+               drops.empty() ? "-" : drops.c_str(), c.warm_start.empty() ? "-" : c.warm_start.c_str(),
+               c.options.warm_renormalize ? 1 : 0);
   std::fclose(f);
   if (!c.quiet) {
     std::fprintf(stderr, "%sfit: %d epochs (best %d): train loss %.4g, validation %.4g in %.0f s; wrote %s\n",
@@ -713,6 +714,7 @@ int train_fit(int argc, char** argv) {
       .option("weight-decay", "L2", "L2 penalty on the weights", "0")
       .option("lr-drops", "N", "when the validation loss stalls, divide the learning rate by 10 and go on from the best weights, up to N times", "0")
       .option("warm-start", "FILE", "start from this weights file (same sizes; its normalization is kept) instead of random weights")
+      .flag("warm-renormalize", "with --warm-start: train in the data's normalization, the warm net re-expressed in it exactly")
       .option("activation", "ACT", "tanh or relu", "tanh")
       .option("category-weights", "W", "loss weights: base linear, base angular, feet, forces, timing", "4,1,1,2,4")
       .option("seed", "S", "initialization and shuffling seed", "1");
@@ -720,6 +722,8 @@ int train_fit(int argc, char** argv) {
   if (!args.parse(argc, argv, 3, code)) return code;
   FitConfig c;
   fit_options(args, c, "seed");
+  c.options.warm_renormalize = args.flag_set("warm-renormalize");
+  if (c.options.warm_renormalize && !args.has("warm-start")) throw UsageError("--warm-renormalize needs --warm-start FILE");
   c.data = args.get_all("data");
   if (c.data.empty()) throw UsageError("--data PATH is required");
   if (!args.has("out")) throw UsageError("--out FILE is required");

@@ -241,6 +241,27 @@ class Trainer {
 
 }  // namespace
 
+// The warm net's layer l re-expressed for another normalization (the fit's, from the data), so
+// that the net computes the same function: the first layer takes inputs scaled by the new
+// (mean, std) instead of the warm net's, the last layer's outputs are unscaled by the new ones.
+// Float arithmetic, as the file stores it.
+void renormalize_layer(const Mlp& warm, int l, int num_layers, const Eigen::VectorXf& in_mean,
+                       const Eigen::VectorXf& in_std, const Eigen::VectorXf& out_mean,
+                       const Eigen::VectorXf& out_std, Layer& layer) {
+  if (l == 0) {
+    // W (t - m) / s + b = W diag(s' / s) (t - m') / s' + b + W (m' - m) / s
+    const Eigen::VectorXf shift = (in_mean - warm.in_mean()).cwiseQuotient(warm.in_std());
+    layer.b += layer.w * shift;
+    layer.w = layer.w * in_std.cwiseQuotient(warm.in_std()).asDiagonal();
+  }
+  if (l + 1 == num_layers) {
+    // m + s (W h + b) = m' + s' (W' h + b'): W' = diag(s / s') W, b' = (m + s b - m') / s'
+    const Eigen::VectorXf ratio = warm.out_std().cwiseQuotient(out_std);
+    layer.b = (warm.out_mean() + warm.out_std().cwiseProduct(layer.b) - out_mean).cwiseQuotient(out_std);
+    layer.w = ratio.asDiagonal() * layer.w;
+  }
+}
+
 Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
         const Eigen::VectorXd& output_weight, const FitOptions& options, FitReport* report,
         const std::function<void(int, double, double)>& progress) {
@@ -297,12 +318,14 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
     if (options.warm_start.sizes() != sizes || options.warm_start.activation() != options.activation) {
       throw std::invalid_argument("fit: the warm-start net's layer sizes or activation differ from the fit's");
     }
-    in_mean = options.warm_start.in_mean();
-    in_std = options.warm_start.in_std();
+    if (!options.warm_renormalize) {
+      in_mean = options.warm_start.in_mean();
+      in_std = options.warm_start.in_std();
+    }
     // A column constant in these data keeps the data's value (and min_std), so that it is
     // reproduced exactly as in a cold fit; its output row is zeroed below.
     for (int j = 0; j < d_out; ++j) {
-      if (constant[j]) continue;
+      if (constant[j] || options.warm_renormalize) continue;
       out_mean[j] = options.warm_start.out_mean()[j];
       out_std[j] = options.warm_start.out_std()[j];
     }
@@ -330,6 +353,7 @@ Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
     if (warm) {
       layers[l].w = options.warm_start.weight(l);
       layers[l].b = options.warm_start.bias(l);
+      if (options.warm_renormalize) renormalize_layer(options.warm_start, l, num_layers, in_mean, in_std, out_mean, out_std, layers[l]);
       if (l + 1 == num_layers) {
         for (int r = 0; r < w.rows(); ++r) {
           if (loss_weight[r] == 0.0f) w.row(r).setZero(), layers[l].b[r] = 0.0f;

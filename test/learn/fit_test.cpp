@@ -250,6 +250,40 @@ TEST(FitTest, WarmStartBeginsAtTheGivenNet) {
   EXPECT_THROW(fit(other.x, other.y, Eigen::VectorXd::Ones(kOutputs), wide, nullptr, {}), std::invalid_argument);
 }
 
+// warm_renormalize: the fit takes the new data's normalization and re-expresses the warm net in
+// it, so it still begins at the warm net's function; a column the warm net's data held constant
+// but the new data vary is measured in its new spread.
+TEST(FitTest, RenormalizedWarmStartBeginsAtTheSameFunctionInTheDataScaling) {
+  const Samples s = smooth_map(300, 4), other = smooth_map(300, 5);
+  FitOptions o = small_options();
+  o.max_epochs = 60;
+  Samples narrow = s;
+  narrow.y.col(2).setConstant(0.25);  // constant for the warm net: stored std min_std
+  const Mlp first = fit(narrow.x, narrow.y, Eigen::VectorXd::Ones(kOutputs), o, nullptr, {});
+  ASSERT_LE(first.out_std()[2], 1e-5f);
+  FitOptions warm = o;
+  warm.warm_start = first;
+  warm.warm_renormalize = true;
+  warm.max_epochs = 1;
+  warm.learning_rate = 1e-9;
+  Samples shifted = other;
+  shifted.x.col(0).array() += 3.0;  // other input statistics
+  shifted.y.col(1).array() = 10.0 * shifted.y.col(1).array() + 4.0;  // other output statistics
+  const Mlp again = fit(shifted.x, shifted.y, Eigen::VectorXd::Ones(kOutputs), warm, nullptr, {});
+  EXPECT_NE(again.in_mean(), first.in_mean());
+  EXPECT_NE(again.out_std(), first.out_std());
+  EXPECT_GT(again.out_std()[2], 1e-3f);  // column 2 varies in these data
+  const Eigen::MatrixXd before = predict(first, s.x), after = predict(again, s.x);
+  for (int j = 0; j < kOutputs; ++j) {
+    const double scale = std::max(1.0, before.col(j).cwiseAbs().maxCoeff());
+    EXPECT_LT((after.col(j) - before.col(j)).cwiseAbs().maxCoeff(), 1e-3 * scale) << "column " << j;
+  }
+  // Without the flag the warm net's normalization is kept.
+  warm.warm_renormalize = false;
+  const Mlp kept = fit(shifted.x, shifted.y, Eigen::VectorXd::Ones(kOutputs), warm, nullptr, {});
+  EXPECT_EQ(kept.in_mean(), first.in_mean());
+}
+
 // The message of the std::invalid_argument fit() throws, or "" if it did not throw one.
 std::string fit_error(const Eigen::MatrixXd& x, const Eigen::MatrixXd& y, const Eigen::VectorXd& w,
                       const FitOptions& o) {

@@ -29,6 +29,14 @@ struct FitOptions {
   // statistics (same sizes and activation, else invalid_argument); columns constant in the data
   // keep the data's value and a zero output row, as in a cold fit. Empty (no layers): random.
   Mlp warm_start;
+  // With warm_start: train in the data's own normalization instead of the warm net's, the warm
+  // net re-expressed in it exactly (its first layer's weights and biases absorb the change of
+  // input scaling, its last layer's the change of output scaling), so training starts from the
+  // same function. A column the warm net's data held constant (stored std min_std) but these data
+  // vary is then measured in its own spread, not in min_std units: with the warm normalization one
+  // such outcome (a foothold 0.145 m from where every other had it, std 1e-6) was 145000 widths
+  // off and dominated the loss.
+  bool warm_renormalize = false;
   std::uint64_t seed = 1;
   // An output column whose training std is <= min_std is constant (a fixed NLP variable): its
   // output row is zero and never trained, so the net predicts exactly float(out_mean) for it, and
