@@ -239,8 +239,6 @@ class Trainer {
   std::vector<Eigen::MatrixXf> delta_;   // d loss / d pre-activation of each layer
 };
 
-}  // namespace
-
 // The warm net's layer l re-expressed for another normalization (the fit's, from the data), so
 // that the net computes the same function: the first layer takes inputs scaled by the new
 // (mean, std) instead of the warm net's, the last layer's outputs are unscaled by the new ones.
@@ -261,6 +259,8 @@ void renormalize_layer(const Mlp& warm, int l, int num_layers, const Eigen::Vect
     layer.w = ratio.asDiagonal() * layer.w;
   }
 }
+
+}  // namespace
 
 Mlp fit(const Eigen::MatrixXd& inputs, const Eigen::MatrixXd& outputs,
         const Eigen::VectorXd& output_weight, const FitOptions& options, FitReport* report,

@@ -362,6 +362,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
     o.SetStringValue("linear_solver", "ma27");
     o.SetStringValue("linear_system_scaling", "none");
     o.SetStringValue("perturb_always_cd", "yes");
+    o.SetNumericValue("ma27_pivtolmax", 1e-8);  // = ma27_pivtol: no pivot threshold to raise (ma27_shim.cpp)
   } else {
     o.SetStringValue("linear_solver", "mumps");
   }

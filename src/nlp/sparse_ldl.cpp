@@ -167,7 +167,12 @@ bool SparseLdl::same_pattern(int n, int nz, const int* rows, const int* cols) co
   return n == m.n && nz == m.nz && std::equal(rows, rows + nz, m.rows.begin()) &&
          std::equal(cols, cols + nz, m.cols.begin());
 }
-void SparseLdl::factor(const double* values, double pivot_floor) { impl_->factor(values, pivot_floor); }
+void SparseLdl::factor(const double* values, double pivot_floor) {
+  if (!(pivot_floor > 0.0) || !std::isfinite(pivot_floor)) {
+    throw std::invalid_argument("sparse_ldl: pivot floor " + std::to_string(pivot_floor) + "; allowed: a finite number > 0");
+  }
+  impl_->factor(values, pivot_floor);
+}
 int SparseLdl::negative_pivots() const { return impl_->negative; }
 int SparseLdl::floored_pivots() const { return impl_->floored; }
 void SparseLdl::solve(double* rhs) const { impl_->solve(rhs); }
@@ -215,7 +220,7 @@ void SparseLdl::Impl::for_each_target_column(int s, F&& f) {
     const int t = col_super[rows_below[i]];
     const int t_rows = pi[t + 1] - pi[t];
     const int* t_index = index.data() + pi[t];
-    for (int ii = i, q = 0; ii < below; ++ii) {
+    for (int ii = i, q = rows_below[i] - super[t]; ii < below; ++ii) {
       while (t_index[q] != rows_below[ii]) ++q;
       relative[ii] = q;
     }

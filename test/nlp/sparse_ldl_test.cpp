@@ -207,12 +207,25 @@ TEST(SparseLdlTest, RejectsIndicesOutsideTheMatrixNamingThem) {
   const int one_based[] = {0, 1};
   EXPECT_THROW(SparseLdl(3, 2, one_based, one_based, true), std::invalid_argument);
   EXPECT_THROW(SparseLdl(0, 0, rows, cols, false), std::invalid_argument);
+  const int r2[] = {0, 1};
+  const double v2[] = {1.0, 1.0};
+  SparseLdl ldl(2, 2, r2, r2, false);
+  EXPECT_THROW(ldl.factor(v2, 0.0), std::invalid_argument);
+  EXPECT_THROW(ldl.factor(v2, std::nan("")), std::invalid_argument);
 }
 
 TEST(SparseLdlTest, FactorAndSolveAllocateNothing) {
   ASSERT_TRUE(core::allocation_hooks_linked())
       << "the allocation hooks are not linked into this test binary: the count would be 0";
-  const Triplets t = kkt(400, 160, 1e-6, true, 9);
+  Triplets t = kkt(400, 160, 1e-6, true, 9);
+  // and a dense block of 250 columns: one wide supernode with its products and solves
+  const int first = t.n, dense = 250;
+  t.n += dense;
+  for (int i = 0; i < dense; ++i) {
+    t.add(first + i, first + i, dense + 1.0);
+    for (int j = 0; j < i; ++j) t.add(first + i, first + j, 0.5 / (1 + i - j));
+    t.add(first + i, i % 400, 0.1);
+  }
   SparseLdl ldl(t.n, static_cast<int>(t.rows.size()), t.rows.data(), t.cols.data(), false);
   std::vector<double> rhs(t.n, 1.0);
   ldl.factor(t.values.data(), 1e-14);

@@ -42,12 +42,15 @@ class SparseLdl {
   // Whether this object was built for exactly this pattern (for a cache of analyses).
   bool same_pattern(int n, int nz, const int* rows, const int* cols) const;
 
-  // Factorizes the matrix with these values (in the pattern's order). Does not allocate.
+  // Factorizes the matrix with these values (in the pattern's order); pivot_floor > 0 (else
+  // std::invalid_argument). Allocates nothing (test: a KKT-shaped matrix with a 250-column dense
+  // block).
   void factor(const double* values, double pivot_floor);
   int negative_pivots() const;  // of the last factor()
   int floored_pivots() const;   // pivots replaced by the floor in the last factor()
 
-  // Solves A x = b in place (rhs: b in, x out). Does not allocate.
+  // Solves A x = b in place (rhs: b in, x out). Allocates nothing; not for concurrent calls (it
+  // uses the object's scratch).
   void solve(double* rhs) const;
 
   double factor_nonzeros() const;  // entries of L (supernodal, the diagonal blocks' included)
