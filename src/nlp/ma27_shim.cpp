@@ -46,6 +46,7 @@ namespace {
 // pattern that is no longer here.
 constexpr size_t kCachedPatterns = 16;
 thread_local std::vector<std::unique_ptr<SparseLdl>> cache;
+thread_local SparseLdl::Ordering next_ordering = SparseLdl::Ordering::kAmd;
 
 void store(int* where, SparseLdl* ldl) {
   const std::uintptr_t p = reinterpret_cast<std::uintptr_t>(ldl);
@@ -74,7 +75,7 @@ SparseLdl* analysis(int n, int nz, const int* irn, const int* icn, const SparseL
   }
   std::unique_ptr<SparseLdl> made;
   try {
-    made = std::make_unique<SparseLdl>(n, nz, irn, icn, true);
+    made = std::make_unique<SparseLdl>(n, nz, irn, icn, true, next_ordering);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "stride: the KKT matrix's analysis failed: %s\n", e.what());
     return nullptr;
@@ -156,6 +157,8 @@ void ma27cd(int* n, double* /*a*/, int* /*la*/, int* iw, int* /*liw*/, double* /
 }
 
 }  // namespace
+
+void set_sparse_ldl_ordering(SparseLdl::Ordering ordering) { next_ordering = ordering; }
 
 void register_sparse_ldl() {
   static std::once_flag once;

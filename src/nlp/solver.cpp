@@ -326,6 +326,7 @@ struct Solver::Impl {
     // (the constructor made sure no options file holds this option)
     o.SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");
     built_for = kind;
+    set_sparse_ldl_ordering(exact ? SparseLdl::Ordering::kNestedDissection : SparseLdl::Ordering::kAmd);
     return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
   }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
