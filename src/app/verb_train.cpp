@@ -392,8 +392,9 @@ std::vector<learn::Record> read_all(const std::vector<std::string>& paths, learn
         // are not comparable with the first file's under one threshold.
         std::fprintf(stderr,
                      "stride train: warning: %s was made under another configuration than %s"
-                     " (%s): its costs and the threshold may not compare\n",
-                     f.c_str(), paths.front().c_str(), learn::describe_difference(*header, h).c_str());
+                     " (costs, solver settings or pallet pose: the configuration hashes differ):"
+                     " its costs and the threshold may not compare\n",
+                     f.c_str(), paths.front().c_str());
       }
       for (learn::Record& r : recs) {
         // The same task twice (a run given twice, or overlapping shards): keep the first.
