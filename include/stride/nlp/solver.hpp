@@ -125,9 +125,11 @@ class Solver {
   const SolveResult& solve(const Eigen::Ref<const Eigen::VectorXd>& x0);
   // Runs one iteration of each kind of Ipopt run solve() makes with these options (the
   // projection's, the L-BFGS one's, and with exact_hessian and costs the Newton one's), from x0,
-  // so that Ipopt's algorithm objects and the KKT matrices' analyses (SparseLdl's, cached per
-  // pattern and thread) exist before a solve's first iteration: call it on the thread that will
-  // solve. Later solves give the same results as without it. Returns its wall time in ms;
+  // so that the KKT matrices' analyses (SparseLdl's, cached per pattern and thread) exist before
+  // a solve's first iteration, and Ipopt's algorithm objects for a solve of one kind (a
+  // projection, an L-BFGS solve; the exact-Hessian route alternates two kinds, so Ipopt rebuilds
+  // its objects in every such solve and only the analyses are saved; with MUMPS, which analyses
+  // at every rebuild, nothing is): call it on the thread that will solve. Later solves give the same results as without it. Returns its wall time in ms;
   // result() holds its last run's outcome until the next solve.
   double prepare(const Eigen::Ref<const Eigen::VectorXd>& x0);
   const SolveResult& result() const;
