@@ -64,13 +64,19 @@ inline void gram(int k, double h, Eigen::Matrix4d& g, Eigen::Matrix4d& dg, Eigen
   const double scale = k == 0 ? 1.0 / 420 : (k == 1 ? 1.0 / 30 : 1.0);
   const int base = k == 0 ? 1 : (k == 1 ? -1 : -3);
   static const int e[4] = {0, 1, 0, 1};
+  // h^base, h^(base+1), h^(base+2) by products (this runs per segment and cost term in every
+  // evaluation; std::pow was 6 % of a costed solve).
+  const double ih = 1.0 / h;
+  double hb = 1.0;
+  for (int q = 0; q < (base < 0 ? -base : base); ++q) hb *= base < 0 ? ih : h;
+  const double powers[3] = {hb, hb * h, hb * h * h};
   for (int i = 0; i < 4; ++i) {
     for (int j = 0; j < 4; ++j) {
       const int p = base + e[i] + e[j];
-      const double hp = std::pow(h, p);
+      const double hp = powers[e[i] + e[j]];
       g(i, j) = scale * kk[i][j] * hp;
-      dg(i, j) = scale * kk[i][j] * p * hp / h;
-      if (ddg) (*ddg)(i, j) = scale * kk[i][j] * p * (p - 1) * hp / (h * h);
+      dg(i, j) = scale * kk[i][j] * p * hp * ih;
+      if (ddg) (*ddg)(i, j) = scale * kk[i][j] * p * (p - 1) * hp * ih * ih;
     }
   }
 }
