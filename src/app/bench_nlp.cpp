@@ -188,7 +188,7 @@ int bench_nlp(const Args& args) {
     return 0;
   }
   std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, KKT systems by %s; Hessian %s: L-BFGS with "
-              "the %s KKT solve, or exact (analytic; the switch times' rows by differences of the analytic gradients), "
+              "the %s KKT solve, or exact (analytic, the switch times' rows too), "
               "after an L-BFGS feasibility phase in the whole solve); per-iteration ms over 100 "
               "iterations; solve from the heuristic; each solver prepared first (prep: Solver::prepare, "
               "Ipopt's objects and the KKT analyses)\n",

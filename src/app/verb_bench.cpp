@@ -347,7 +347,7 @@ int verb_bench(int argc, char** argv) {
       .option("tasks", "N", "nlp: sampled flat-ground tasks for the convergence rate", "50")
       .option("low-rank", "SOLVER", "nlp: Ipopt's L-BFGS KKT solve, extended or sherman-morrison", "extended")
       .option("linear-solver", "SOLVER", "nlp: how Ipopt factorizes its KKT systems, ldl or mumps", "ldl")
-      .option("hessian", "KIND", "nlp: auto (as stride plan: exact for the costed rows on flat ground), limited-memory (L-BFGS) or exact (analytic; the switch times' rows and columns by differences of the analytic constraint gradients)", "auto")
+      .option("hessian", "KIND", "nlp: auto (as stride plan: exact for the costed rows on flat ground), limited-memory (L-BFGS) or exact (analytic, the switch times' rows and columns too)", "auto")
       .option("ipopt-options", "FILE", "nlp: an Ipopt options file read after stride's settings (none by default)")
       .flag("json", "print the figures as JSON");
   int code = 0;

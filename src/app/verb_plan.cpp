@@ -108,7 +108,7 @@ int verb_plan(int argc, char** argv) {
       .option("print-level", "L", "Ipopt's print_level (0 quiet .. 12; 5 prints every iteration)", "0")
       .option("low-rank", "SOLVER", "how Ipopt solves with the L-BFGS Hessian: extended or sherman-morrison", "extended")
       .option("linear-solver", "SOLVER", "how Ipopt factorizes its KKT systems: ldl (stride's supernodal LDL^T, see README) or mumps", "ldl")
-      .option("hessian", "KIND", "auto (exact for a costed solve on flat ground, else L-BFGS), limited-memory (L-BFGS) or exact (analytic; the switch times' rows and columns by differences of the analytic constraint gradients; after an L-BFGS feasibility phase; see README)", "auto")
+      .option("hessian", "KIND", "auto (exact for a costed solve on flat ground, else L-BFGS), limited-memory (L-BFGS) or exact (analytic, the switch times' rows and columns too; after an L-BFGS feasibility phase; see README)", "auto")
       .option("ipopt-options", "FILE", "an Ipopt options file read after stride's settings (none by default)")
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .flag("fix-phases", "do not optimize the phase durations")

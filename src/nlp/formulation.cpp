@@ -35,6 +35,7 @@ namespace {
 constexpr double kInf = 2e19;  // Ipopt's default nlp_upper_bound_inf is 1e19
 constexpr double kGravity = 9.81;
 constexpr int kMaxTerms = 96;
+constexpr int kMaxSecond = 64;  // second-order terms of one quantity (two timed segments' worth)
 
 Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d m;
@@ -52,9 +53,26 @@ struct Lin3 {
   std::array<int, kMaxTerms> col{};
   std::array<Eigen::Vector3d, kMaxTerms> d{};
   std::array<Eigen::Vector3d, kMaxTerms> keep{};
+  // The exact Hessian's switch-time pass only: d^2 q / dx_i dx_j = c for the pairs (i, j), each
+  // unordered pair once (Formulation::Impl::second_sink; left uninitialized otherwise).
+  struct Second {
+    int i, j;
+    Eigen::Vector3d c;
+  };
+  int n2 = 0;
+  std::array<Second, kMaxSecond> second;
   void clear() {
     v.setZero();
     n = 0;
+    n2 = 0;
+  }
+  void add_second(int i, int j, const Eigen::Vector3d& c) {
+    if (i < 0 || j < 0) return;
+    if (n2 >= kMaxSecond) throw std::logic_error("nlp: Lin3 second-order capacity exceeded");
+    second[n2].i = i;
+    second[n2].j = j;
+    second[n2].c = c;
+    ++n2;
   }
   void add(int c, const Eigen::Vector3d& coef, const Eigen::Vector3d& keep_zero = Eigen::Vector3d::Zero()) {
     if (c < 0) return;
@@ -287,6 +305,11 @@ struct Formulation::Impl {
   int row0 = 0;
   std::vector<double> g_scratch, grad_scratch;
   Eigen::VectorXd x_scratch;
+  // The switch times' second-order pass of constraint_hessian: eval_rows then adds, at each
+  // add_lin(r, j, q), (lambda_rows^T j) . d^2 q into this sink instead of building a Jacobian.
+  struct HessianSink;
+  HessianSink* second_sink = nullptr;
+  const double* second_lambda = nullptr;
 
   Impl(const ProblemSpec& s, const RobotParams& r, const terrain::HeightMap& hm)
       : spec(s), robot(r), map(hm) {}
@@ -352,6 +375,29 @@ struct Formulation::Impl {
       // d tau / d T0 = -(1 - fa), d tau / d T1 = -fa; d h / d T0 = -(fb - fa) = -d h / d T1.
       out.add(time_var[t0], -(1 - fa) * dtau - (fb - fa) * dh, Eigen::Vector3d::Ones());
       out.add(time_var[t1], -fa * dtau + (fb - fa) * dh, Eigen::Vector3d::Ones());
+      if (second_sink != nullptr) second_order(nodes, bs, tau, h, t0, t1, fa, fb, order, ids, offs, out);
+    }
+  }
+  // d^2 p / dT dT' and d^2 p / dT dn of the segment above (tau and h linear in both end times).
+  void second_order(const Eigen::Matrix<double, 3, 4>& nodes, const hermite::Basis& bs, double tau, double h, int t0,
+                    int t1, double fa, double fb, int order, const int* ids, const int* offs, Lin3& out) const {
+    const hermite::Basis2 b2 = hermite::basis_second(tau, h, order);
+    const Eigen::Vector3d ptt = nodes * b2.tt, pth = nodes * b2.th, phh = nodes * b2.hh;
+    const double dtau[2] = {-(1 - fa), -fa}, dh[2] = {-(fb - fa), fb - fa};
+    const int tv[2] = {time_var[t0], time_var[t1]};
+    for (int a = 0; a < 2; ++a) {
+      for (int b = a; b < 2; ++b) {
+        out.add_second(tv[a], tv[b], ptt * (dtau[a] * dtau[b]) + pth * (dtau[a] * dh[b] + dtau[b] * dh[a]) +
+                                         phh * (dh[a] * dh[b]));
+      }
+      for (int i = 0; i < 4; ++i) {
+        const double c = bs.dtau[i] * dtau[a] + bs.dh[i] * dh[a];
+        for (int d = 0; d < 3; ++d) {
+          Eigen::Vector3d e = Eigen::Vector3d::Zero();
+          e[d] = c;
+          out.add_second(tv[a], slot(ids[i], offs[i] + d), e);
+        }
+      }
     }
   }
 
@@ -430,7 +476,7 @@ struct Formulation::Impl {
   // ---- rows ----
   void begin(int row) { row0 = row; }
   void add(int r, int col, double v) {
-    if (!want_jac || col < 0) return;
+    if (!want_jac || col < 0 || second_sink != nullptr) return;
     if (structure) {
       building[row0 + r].push_back(col);
     } else {
@@ -442,6 +488,10 @@ struct Formulation::Impl {
   template <class M>
   void add_lin(int r, const M& j, const Lin3& q) {
     if (!want_jac) return;
+    if (second_sink != nullptr) {
+      add_second_order(r, j, q);
+      return;
+    }
     for (int i = 0; i < q.n; ++i) {
       const Eigen::Matrix<double, M::RowsAtCompileTime, 1> c = j * q.d[i];
       if (structure) {
@@ -454,8 +504,10 @@ struct Formulation::Impl {
       for (int k = 0; k < M::RowsAtCompileTime; ++k) add(r + k, q.col[i], c[k]);
     }
   }
+  template <class M>
+  void add_second_order(int r, const M& j, const Lin3& q);
   void flush(int rows) {
-    if (!want_jac || structure) return;
+    if (!want_jac || structure || second_sink != nullptr) return;
     for (int r = 0; r < rows; ++r) {
       const int row = row0 + r;
       double* a = &acc[static_cast<size_t>(r) * n];
@@ -492,11 +544,13 @@ struct Formulation::Impl {
     }
   };
   // The terms of q in variables other than switch times, with a non-zero coefficient.
+  // (hessian_timing: the switch times' terms too.)
+  bool hessian_timing = false;
   void plain_terms(const Lin3& q, Lin3& out) const {
     out.clear();
     out.v = q.v;
     for (int i = 0; i < q.n; ++i) {
-      if (category[q.col[i]] == VariableCategory::kTiming || q.d[i].isZero(0.0)) continue;
+      if ((!hessian_timing && category[q.col[i]] == VariableCategory::kTiming) || q.d[i].isZero(0.0)) continue;
       out.add(q.col[i], q.d[i]);
     }
   }
@@ -514,7 +568,8 @@ struct Formulation::Impl {
       }
     }
   }
-  void constraint_hessian(const double* x, const double* lambda, HessianSink& sink);
+  void constraint_hessian(const double* x, const double* lambda, HessianSink& sink, bool switch_times);
+  void constraint_hessian_first(const double* x, const double* lambda, HessianSink& sink);
 
   // ---- costs ----
   // f(a, b, t0, t1, fa, fb) for both halves of every swing: the segment from node a to node b
@@ -811,7 +866,7 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   if (!structure) load(x);
   g_out = g;
   jac_out = jac;
-  want_jac = jac != nullptr;
+  want_jac = jac != nullptr || second_sink != nullptr;
   const int npts = num_seg + 1;
   const double mass = robot.mass;
   Lin3 r, rdd, e, ed, edd, p, fq;
@@ -984,6 +1039,12 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
             const Eigen::Vector3d dt1 = sign / 9.0 * rate(id);
             q.add(time_var[ph.t1], dt1, Eigen::Vector3d::Ones());
             q.add(time_var[ph.t0], Eigen::Vector3d(-dt1), Eigen::Vector3d::Ones());
+            if (second_sink != nullptr) {  // d^2 b / d T1 d rate = -d^2 b / d T0 d rate = sign / 9
+              for (int d = 0; d < 3; ++d) {
+                q.add_second(time_var[ph.t1], slot(id, 3 + d), sign / 9.0 * Eigen::Vector3d::Unit(d));
+                q.add_second(time_var[ph.t0], slot(id, 3 + d), -sign / 9.0 * Eigen::Vector3d::Unit(d));
+              }
+            }
             begin(row);
             const Eigen::Matrix<double, 5, 1> gv = a * q.v;
             for (int j = 0; j < 5; ++j) set_g(j, gv[j]);
@@ -1006,7 +1067,34 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
 // feet, the base and the forces), the kinematic box (R(e)^T (p - r): second derivatives of R in
 // closed form), and the footholds' terrain rows (the smoothed height's curvature, by central
 // differences of its gradient). Everything else is linear.
-void Formulation::Impl::constraint_hessian(const double* x, const double* lambda, HessianSink& sink) {
+template <class M>
+void Formulation::Impl::add_second_order(int r, const M& j, const Lin3& q) {
+  if (q.n2 == 0) return;
+  Eigen::Vector3d w = Eigen::Vector3d::Zero();  // lambda_rows^T dG/dq
+  for (int k = 0; k < M::RowsAtCompileTime; ++k) w += j.row(k).transpose() * second_lambda[row0 + r + k];
+  for (int s = 0; s < q.n2; ++s) second_sink->add(q.second[s].i, q.second[s].j, w.dot(q.second[s].c));
+}
+
+void Formulation::Impl::constraint_hessian(const double* x, const double* lambda, HessianSink& sink, bool switch_times) {
+  hessian_timing = switch_times;
+  constraint_hessian_first(x, lambda, sink);
+  hessian_timing = false;
+  if (!switch_times) return;
+  // The second-order part: every row built from a timed quantity, through eval_rows.
+  second_sink = &sink;
+  second_lambda = lambda;
+  try {
+    eval_rows(x, nullptr, nullptr);
+  } catch (...) {
+    second_sink = nullptr;
+    second_lambda = nullptr;
+    throw;
+  }
+  second_sink = nullptr;
+  second_lambda = nullptr;
+}
+
+void Formulation::Impl::constraint_hessian_first(const double* x, const double* lambda, HessianSink& sink) {
   load(x);
   Lin3 q, e, ed, edd, r, p, fq;
   Lin3 pe, ped, pedd, pr, pp, pf;
@@ -1642,19 +1730,21 @@ void Formulation::jacobian_rows(const double* x, double* values, const std::uint
   impl_->eval_rows(x, nullptr, values);
 }
 
-void Formulation::constraint_hessian(const double* x, const double* lambda, const int* index, double* values) {
+void Formulation::constraint_hessian(const double* x, const double* lambda, const int* index, double* values,
+                                     bool switch_times) {
   Impl::HessianSink sink;
   sink.n = impl_->n;
   sink.index = index;
   sink.values = values;
-  impl_->constraint_hessian(x, lambda, sink);
+  impl_->constraint_hessian(x, lambda, sink, switch_times);
 }
 
-void Formulation::constraint_hessian_pairs(const double* x, const double* lambda, std::vector<std::pair<int, int>>& pairs) {
+void Formulation::constraint_hessian_pairs(const double* x, const double* lambda, std::vector<std::pair<int, int>>& pairs,
+                                           bool switch_times) {
   Impl::HessianSink sink;
   sink.n = impl_->n;
   sink.pairs = &pairs;
-  impl_->constraint_hessian(x, lambda, sink);
+  impl_->constraint_hessian(x, lambda, sink, switch_times);
 }
 
 std::vector<std::pair<int, int>> Formulation::row_units() const {

@@ -17,10 +17,27 @@ struct Basis {
   Eigen::Vector4d dh;     // d/dh of value (as a row acting on n)
 };
 
-inline Basis basis(double tau, double h, int order) {
-  // p = a0 + a1 tau + a2 tau^2 + a3 tau^3 with a = C(h) n.
+// m(o)_j = d^o/dtau^o tau^j.
+inline Eigen::Vector4d monomials(double tau, int o) {
+  const double t2 = tau * tau;
+  switch (o) {
+    case 0:
+      return {1, tau, t2, t2 * tau};
+    case 1:
+      return {0, 1, 2 * tau, 3 * t2};
+    case 2:
+      return {0, 0, 2, 6 * tau};
+    case 3:
+      return {0, 0, 0, 6};
+    default:
+      return {0, 0, 0, 0};
+  }
+}
+
+// p = a0 + a1 tau + a2 tau^2 + a3 tau^3 with a = C(h) n: C and its first two derivatives in h
+// (rows a0..a3, columns x0, v0, x1, v1; ddc may be null).
+inline void coefficients(double h, Eigen::Matrix4d& c, Eigen::Matrix4d& dc, Eigen::Matrix4d* ddc = nullptr) {
   const double ih = 1.0 / h, ih2 = ih * ih, ih3 = ih2 * ih, ih4 = ih3 * ih;
-  Eigen::Matrix4d c, dc;  // rows a0..a3, columns x0, v0, x1, v1
   c << 1, 0, 0, 0,  //
       0, 1, 0, 0,   //
       -3 * ih2, -2 * ih, 3 * ih2, -ih,  //
@@ -29,25 +46,40 @@ inline Basis basis(double tau, double h, int order) {
       0, 0, 0, 0,    //
       6 * ih3, 2 * ih2, -6 * ih3, ih2,  //
       -6 * ih4, -2 * ih3, 6 * ih4, -2 * ih3;
-  // m(o)_j = d^o/dtau^o tau^j.
-  auto monomials = [tau](int o) {
-    const double t2 = tau * tau;
-    switch (o) {
-      case 0:
-        return Eigen::Vector4d(1, tau, t2, t2 * tau);
-      case 1:
-        return Eigen::Vector4d(0, 1, 2 * tau, 3 * t2);
-      case 2:
-        return Eigen::Vector4d(0, 0, 2, 6 * tau);
-      default:
-        return Eigen::Vector4d(0, 0, 0, 6);
-    }
-  };
+  if (ddc == nullptr) return;
+  const double ih5 = ih4 * ih;
+  *ddc << 0, 0, 0, 0,  //
+      0, 0, 0, 0,      //
+      -18 * ih4, -4 * ih3, 18 * ih4, -2 * ih3,  //
+      24 * ih5, 6 * ih4, -24 * ih5, 6 * ih4;
+}
+
+inline Basis basis(double tau, double h, int order) {
+  Eigen::Matrix4d c, dc;
+  coefficients(h, c, dc);
   Basis b;
-  const Eigen::Vector4d m = monomials(order), m1 = monomials(order + 1);
+  const Eigen::Vector4d m = monomials(tau, order);
   b.value = c.transpose() * m;
-  b.dtau = c.transpose() * m1;
+  b.dtau = c.transpose() * monomials(tau, order + 1);
   b.dh = dc.transpose() * m;
+  return b;
+}
+
+// The second derivatives of the segment of order o in (tau, h), as rows acting on the nodes
+// n = (x0, v0, x1, v1): tt = d^2 p^(o) / d tau^2 (= the basis of order o + 2), th = d^2 p^(o) /
+// d tau d h, hh = d^2 p^(o) / d h^2. For the switch times' rows of the exact Hessian (a switch
+// time moves tau and h of every segment of its phase linearly).
+struct Basis2 {
+  Eigen::Vector4d tt, th, hh;
+};
+
+inline Basis2 basis_second(double tau, double h, int order) {
+  Eigen::Matrix4d c, dc, ddc;
+  coefficients(h, c, dc, &ddc);
+  Basis2 b;
+  b.tt = c.transpose() * monomials(tau, order + 2);
+  b.th = dc.transpose() * monomials(tau, order + 1);
+  b.hh = ddc.transpose() * monomials(tau, order);
   return b;
 }
 

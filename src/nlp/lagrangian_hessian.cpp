@@ -14,8 +14,8 @@ double step_for(double x) { return 1e-6 * std::max(1.0, std::abs(x)); }
 
 }  // namespace
 
-LagrangianHessian::LagrangianHessian(Formulation& nlp, int sample_points, unsigned seed)
-    : nlp_(nlp), n_(nlp.num_variables()), m_(nlp.num_constraints()) {
+LagrangianHessian::LagrangianHessian(Formulation& nlp, SwitchTimes switch_times, int sample_points, unsigned seed)
+    : nlp_(nlp), n_(nlp.num_variables()), m_(nlp.num_constraints()), switch_times_(switch_times) {
   const int nnz = nlp.jacobian_nonzeros();
   jac_rows_.resize(nnz);
   jac_cols_.resize(nnz);
@@ -79,8 +79,10 @@ LagrangianHessian::LagrangianHessian(Formulation& nlp, int sample_points, unsign
       x[i] = std::clamp(x[i] + scale * normal(rng), xl[i], xu[i]);
     }
     for (int i = 0; i < m_; ++i) lambda[i] = normal(rng);
-    nlp.constraint_hessian_pairs(x.data(), lambda.data(), pairs);
+    nlp.constraint_hessian_pairs(x.data(), lambda.data(), pairs, !timing_.empty());
     if (timing_.empty()) continue;
+    // The differences find every entry that moves with a switch time whichever way the values
+    // are computed (the closed form's pairs above are the same set; both are kept).
     nlp.jacobian_values(x.data(), jac_values_.data());
     std::fill(jtl.begin(), jtl.end(), 0.0);
     for (int k = 0; k < nnz; ++k) jtl[jac_cols_[k]] += lambda[jac_rows_[k]] * jac_values_[k];
@@ -146,10 +148,11 @@ void LagrangianHessian::values(const double* x, double obj_factor, const double*
                                const double* diagonal, double* values) {
   std::fill(values, values + rows_.size(), 0.0);
   // The constraints' part between variables other than switch times, analytically.
-  nlp_.constraint_hessian(x, lambda, index_.data(), values);
-  // The switch times' rows and columns: one difference of J^T lambda per switch time, evaluating
-  // and differencing only the row units that hold it (the other rows do not move).
-  if (!timing_.empty()) {
+  const bool differenced = switch_times_ == SwitchTimes::kDifferenced && !timing_.empty();
+  nlp_.constraint_hessian(x, lambda, index_.data(), values, !differenced);
+  // Differenced: the switch times' rows and columns by one difference of J^T lambda per switch
+  // time, evaluating and differencing only the row units that hold it (the others do not move).
+  if (differenced) {
     nlp_.jacobian_values(x, jac_values_.data());
     std::copy_n(x, n_, x_work_.data());
     for (size_t t = 0; t < timing_.size(); ++t) {

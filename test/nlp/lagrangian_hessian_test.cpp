@@ -31,18 +31,21 @@ const RobotParams& robot() {
 // variant: kFixPhases has no switch times (all analytic). feet_on_edges: every foothold with a
 // terrain row is moved to 4 mm past the nearest step edge, where the smoothed height bends most.
 void check_products(terrain::TerrainKind env, double lambda_scale, double cost_weight = 1.0, bool proximity = false,
-                    Variant variant = Variant::kFull, bool feet_on_edges = false) {
+                    Variant variant = Variant::kFull, bool feet_on_edges = false,
+                    LagrangianHessian::SwitchTimes switch_mode = LagrangianHessian::SwitchTimes::kAnalytic) {
   const terrain::PalletPose pallet{1.2, 0.0, 0.0};
   const terrain::HeightMap map(env, pallet);
   ProblemSpec spec = scenario_spec(env, true);
   spec.variant = variant;
   Formulation nlp(spec, robot(), map);
   nlp.set_task(scenario_task(env, {-1.0, 0.2, 0.1}, pallet));
-  LagrangianHessian hessian(nlp);
+  LagrangianHessian hessian(nlp, switch_mode);
   const int n = nlp.num_variables(), m = nlp.num_constraints(), nnz = nlp.jacobian_nonzeros();
   const std::vector<VariableCategory>& category = nlp.variable_categories();
   const int switch_times = static_cast<int>(std::count(category.begin(), category.end(), VariableCategory::kTiming));
-  EXPECT_EQ(hessian.differenced_columns(), switch_times);  // only the switch times are differenced
+  EXPECT_EQ(hessian.switch_times(), switch_times);
+  // Only the switch times are differenced, and only when asked.
+  EXPECT_EQ(hessian.differenced_columns(), switch_mode == LagrangianHessian::SwitchTimes::kDifferenced ? switch_times : 0);
   EXPECT_EQ(switch_times == 0, variant != Variant::kFull);
   std::vector<int> jr(nnz), jc(nnz);
   std::vector<double> jv(nnz);
@@ -185,6 +188,104 @@ TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesFixedPhases) {
 TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesFootholdsOnEdges) {
   check_products(terrain::TerrainKind::kSinglePallet, 1.0, 1.0, false, Variant::kFull, true);
   check_products(terrain::TerrainKind::kDoublePallet, 1.0, 1.0, false, Variant::kFixPhases, true);
+}
+
+// The switch times' rows and columns by the earlier forward differences still match.
+TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesDifferencedSwitchTimes) {
+  check_products(terrain::TerrainKind::kFlat, 1.0, 1.0, false, Variant::kFull, false,
+                 LagrangianHessian::SwitchTimes::kDifferenced);
+  check_products(terrain::TerrainKind::kSinglePallet, 1.0, 1.0, false, Variant::kFull, false,
+                 LagrangianHessian::SwitchTimes::kDifferenced);
+}
+
+// Entry by entry, the closed-form switch-time rows and columns against central differences of the
+// Lagrangian's gradient in each switch time (step 1e-5: truncation and rounding near 1e-7 of the
+// entries; the solver's forward differences are only good to a few 1e-5), at random points and
+// multipliers, on all three terrains: the products above see a random combination of each row;
+// here a wrong entry cannot hide behind a large one in its row. The entries that touch no switch
+// time are the same code in both modes and must agree exactly.
+TEST(LagrangianHessianTest, ClosedFormSwitchTimesMatchCentralDifferencesEntryByEntry) {
+  const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+  for (terrain::TerrainKind env :
+       {terrain::TerrainKind::kFlat, terrain::TerrainKind::kSinglePallet, terrain::TerrainKind::kDoublePallet}) {
+    const terrain::HeightMap map(env, pallet);
+    Formulation nlp(scenario_spec(env, true), robot(), map);
+    nlp.set_task(scenario_task(env, {-1.1, 0.3, -0.2}, pallet));
+    LagrangianHessian closed(nlp, LagrangianHessian::SwitchTimes::kAnalytic);
+    LagrangianHessian differenced(nlp, LagrangianHessian::SwitchTimes::kDifferenced);
+    ASSERT_EQ(closed.rows(), differenced.rows());
+    ASSERT_EQ(closed.cols(), differenced.cols());
+    ASSERT_GT(closed.switch_times(), 20);
+    const int n = nlp.num_variables(), m = nlp.num_constraints(), nnz = nlp.jacobian_nonzeros();
+    const std::vector<VariableCategory>& category = nlp.variable_categories();
+    std::vector<int> jr(nnz), jc(nnz);
+    std::vector<double> jv(nnz);
+    nlp.jacobian_structure(jr.data(), jc.data());
+    const double sigma = 0.7;
+    std::mt19937 rng(5);
+    std::normal_distribution<double> normal(0.0, 1.0);
+    for (int trial = 0; trial < 2; ++trial) {
+      Eigen::VectorXd x(n), lambda(m);
+      nlp.heuristic(x);
+      for (int i = 0; i < n; ++i) {
+        if (category[i] == VariableCategory::kTiming) {
+          x[i] = nlp.x_lower()[i] + std::uniform_real_distribution<double>(0.05, 0.95)(rng) * (nlp.x_upper()[i] - nlp.x_lower()[i]);
+        } else {
+          const double sd = category[i] == VariableCategory::kForce ? 20.0 : 0.03;
+          x[i] = std::clamp(x[i] + sd * normal(rng), nlp.x_lower()[i], nlp.x_upper()[i]);
+        }
+      }
+      for (int i = 0; i < m; ++i) lambda[i] = normal(rng);
+      std::vector<double> a(closed.nonzeros()), d(closed.nonzeros());
+      closed.values(x.data(), sigma, lambda.data(), 1.0, nullptr, a.data());
+      differenced.values(x.data(), sigma, lambda.data(), 1.0, nullptr, d.data());
+      auto grad_lagrangian = [&](const Eigen::VectorXd& at) {
+        Eigen::VectorXd g(n);
+        nlp.cost_gradient(at.data(), g.data());
+        g *= sigma;
+        nlp.jacobian_values(at.data(), jv.data());
+        for (int k = 0; k < nnz; ++k) g[jc[k]] += lambda[jr[k]] * jv[k];
+        return g;
+      };
+      // Column j of the Hessian for each switch time j; entries not stored must be zero there.
+      std::vector<Eigen::VectorXd> column(n);
+      for (int j = 0; j < n; ++j) {
+        if (category[j] != VariableCategory::kTiming) continue;
+        const double h = 1e-5;
+        Eigen::VectorXd xp = x, xm = x;
+        xp[j] += h;
+        xm[j] -= h;
+        column[j] = (grad_lagrangian(xp) - grad_lagrangian(xm)) / (2 * h);
+      }
+      std::vector<Eigen::VectorXd> stored(n);
+      for (int j = 0; j < n; ++j) {
+        if (category[j] == VariableCategory::kTiming) stored[j] = Eigen::VectorXd::Zero(n);
+      }
+      int timed_entries = 0, nonzero_timed = 0;
+      for (int k = 0; k < closed.nonzeros(); ++k) {
+        const int i = closed.rows()[k], j = closed.cols()[k];
+        const bool ti = category[i] == VariableCategory::kTiming, tj = category[j] == VariableCategory::kTiming;
+        if (!ti && !tj) {
+          EXPECT_EQ(a[k], d[k]) << "entry (" << i << ", " << j << ")";
+          continue;
+        }
+        ++timed_entries;
+        if (std::abs(a[k]) > 1e-6) ++nonzero_timed;
+        if (tj) stored[j][i] = a[k];
+        if (ti) stored[i][j] = a[k];
+      }
+      for (int j = 0; j < n; ++j) {
+        if (category[j] != VariableCategory::kTiming) continue;
+        const double scale = column[j].lpNorm<Eigen::Infinity>();
+        for (int i = 0; i < n; ++i) {
+          EXPECT_NEAR(stored[j][i], column[j][i], 1e-6 * (1.0 + scale))
+              << "entry (" << i << ", " << j << ") of " << terrain::terrain_name(env) << ", trial " << trial;
+        }
+      }
+      EXPECT_GT(timed_entries, 1000);
+      EXPECT_GT(nonzero_timed, timed_entries / 2);
+    }
+  }
 }
 
 TEST(LagrangianHessianTest, CostPartMatchesRowByRow) {

@@ -209,17 +209,23 @@ class Formulation {
   // values of the other rows are left as they were. For differencing the Jacobian in one column
   // (a switch time, lagrangian_hessian.hpp): only the units that hold it need evaluating.
   void jacobian_rows(const double* x, double* values, const std::uint8_t* row_mask);
-  // The constraints' part of the Lagrangian's Hessian, sum_i lambda_i d^2 g_i / dx^2, in the pairs
-  // of variables that are not switch times (with the switch times fixed every row is a function
-  // of a few 3-vectors linear in the variables, so this is A^T (d^2 G) A; the angular dynamics'
-  // and the terrain's second derivatives by central differences of their analytic first ones), added into values[index[i * n + j]] for
-  // i >= j (index: n * n, -1 for a pair not stored). The switch times' rows and columns are not
-  // computed (lagrangian_hessian.hpp differences them).
-  void constraint_hessian(const double* x, const double* lambda, const int* index, double* values);
+  // The constraints' part of the Lagrangian's Hessian, sum_i lambda_i d^2 g_i / dx^2, added into
+  // values[index[i * n + j]] for i >= j (index: n * n, -1 for a pair not stored). With the switch
+  // times fixed every row is a function G of a few 3-vectors q = A x linear in the variables, so
+  // this is A^T (d^2 G) A (the angular dynamics' and the terrain's second derivatives by central
+  // differences of their analytic first ones). switch_times: also their rows and columns, in
+  // closed form: a switch time moves the local time and the duration of every polynomial of its
+  // phase linearly, so q is A(T) x, and the Hessian gains A'^T (d^2 G) A' with A' = dq/dx over all
+  // variables plus (lambda^T dG/dq) . d^2 q / dT (dT, dx) from each polynomial's second
+  // derivatives (hermite::basis_second). Without it those rows and columns are left out
+  // (lagrangian_hessian.hpp can difference them instead).
+  void constraint_hessian(const double* x, const double* lambda, const int* index, double* values,
+                          bool switch_times = false);
   // The pairs (i >= j, maybe repeated) where constraint_hessian is not zero at this point (above
   // 1e-8: with multipliers of order one, below it is rounding), and those of the terrain's
   // curvature (not zero near an edge); appended to pairs.
-  void constraint_hessian_pairs(const double* x, const double* lambda, std::vector<std::pair<int, int>>& pairs);
+  void constraint_hessian_pairs(const double* x, const double* lambda, std::vector<std::pair<int, int>>& pairs,
+                                bool switch_times = false);
   // The rows evaluated together, in row order: (first row, count); they tile 0..m.
   std::vector<std::pair<int, int>> row_units() const;
 

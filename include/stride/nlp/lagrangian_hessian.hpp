@@ -5,18 +5,23 @@
 // - the constraints' part between variables other than switch times analytically
 //   (Formulation::constraint_hessian: with the switch times fixed every row is a function of a few
 //   3-vectors linear in the variables, so it is A^T (d^2 G) A, block by block);
-// - the switch times' rows and columns by forward differences of the analytic J^T lambda, one
-//   switch time at a time, evaluating only the row units (Formulation::row_units) that hold it
-//   (a switch time moves every polynomial of its phase, so its Hessian row is dense there).
+// - the switch times' rows and columns in closed form too (Formulation::constraint_hessian with
+//   switch_times: the polynomials' second derivatives in their local time and duration); or, as
+//   before (SwitchTimes::kDifferenced, kept as the check), by forward differences of the analytic
+//   J^T lambda, one switch time at a time, evaluating only the row units
+//   (Formulation::row_units) that hold it (a switch time moves every polynomial of its phase, so
+//   its Hessian row is dense there).
 //
 // The pattern is found once, at construction, at sample points (the heuristic guess with noise,
 // switch times at the low and the high end of their windows and at random, random multipliers):
 // the analytic pairs that are non-zero there (and the terrain's curvature pairs, non-zero only
 // near an edge), every entry of a switch time's column that moves when it is stepped, the costs'
-// entries and the diagonal. Measured (one evaluation, this VM): flat trot 848 variables, 28 switch
-// times, 9648 entries in the lower triangle, 1.7 ms; single pallet walk 1132 variables, 32 switch
-// times, 14607 entries, 3.0 ms; phase durations fixed, 0.5 ms. Differencing every column instead
-// (a greedy coloring: 106 / 116 / 56 groups in its last version) took 10.5 / 20.9 / 6.7 ms.
+// entries and the diagonal (with both ways of computing the switch times' entries).
+// Measured (one evaluation, this VM, 2026-12-17): flat trot 848 variables, 28 switch times, 9658
+// entries in the lower triangle, 0.73 ms in closed form (differenced switch times: 2.0 ms);
+// single pallet walk 1132 variables, 32 switch times, 14614 entries, 1.24 ms (4.0 ms); phase
+// durations fixed, 0.5 ms. Differencing every column instead (a greedy coloring: 106 / 116 / 56
+// groups in its last version) took 10.5 / 20.9 / 6.7 ms.
 #pragma once
 
 #include <cstdint>
@@ -28,10 +33,17 @@ namespace stride::nlp {
 
 class LagrangianHessian {
  public:
-  LagrangianHessian(Formulation& nlp, int sample_points = 3, unsigned seed = 1);
+  // How the switch times' rows and columns are computed: in closed form
+  // (Formulation::constraint_hessian with switch_times), or by differences of the analytic
+  // gradients (the earlier way, kept to check the closed form against).
+  enum class SwitchTimes { kAnalytic, kDifferenced };
+  explicit LagrangianHessian(Formulation& nlp, SwitchTimes switch_times = SwitchTimes::kAnalytic,
+                             int sample_points = 3, unsigned seed = 1);
 
   int nonzeros() const { return static_cast<int>(rows_.size()); }  // lower triangle
-  int differenced_columns() const { return static_cast<int>(timing_.size()); }
+  int switch_times() const { return static_cast<int>(timing_.size()); }
+  // The columns values() differences (the switch times when kDifferenced, else none).
+  int differenced_columns() const { return switch_times_ == SwitchTimes::kDifferenced ? switch_times() : 0; }
   const std::vector<int>& rows() const { return rows_; }
   const std::vector<int>& cols() const { return cols_; }
 
@@ -49,6 +61,7 @@ class LagrangianHessian {
 
   Formulation& nlp_;
   int n_ = 0, m_ = 0;
+  SwitchTimes switch_times_ = SwitchTimes::kAnalytic;
   std::vector<int> jac_rows_, jac_cols_;
   std::vector<double> jac_values_;
   std::vector<int> rows_, cols_;  // lower-triangle entries (row >= col)
