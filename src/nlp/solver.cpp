@@ -225,8 +225,7 @@ class Adapter : public Ipopt::TNLP {
     }
     return true;
   }
-  // SolverOptions::exact_hessian: the Lagrangian's Hessian, analytic but for the switch times'
-  // rows and columns, which are differences of the analytic gradient (lagrangian_hessian.hpp).
+  // SolverOptions::exact_hessian: the Lagrangian's Hessian, analytic (lagrangian_hessian.hpp).
   void set_hessian(LagrangianHessian* h) { hessian_ = h; }
   bool eval_h(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number obj_factor, Ipopt::Index,
               const Ipopt::Number* lambda, bool, Ipopt::Index, Ipopt::Index* rows, Ipopt::Index* cols,

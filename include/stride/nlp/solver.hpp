@@ -41,9 +41,8 @@ struct SolverOptions {
   int max_iter = 100;
   double constraint_tol = 1e-4;  // max violation accepted as converged
   double tol = 1e-3;             // Ipopt's overall (scaled) optimality tolerance
-  // true: Ipopt's Newton steps with the Lagrangian's Hessian, analytic but for the switch times'
-  // rows and columns (differences of the analytic Jacobian; lagrangian_hessian.hpp, its pattern
-  // found when the Solver is built); false: limited-memory BFGS. Which
+  // true: Ipopt's Newton steps with the Lagrangian's Hessian, analytic (lagrangian_hessian.hpp,
+  // its pattern found when the Solver is built); false: limited-memory BFGS. Which
   // one stride takes where: nlp::costed_solve_uses_exact_hessian (scenario.hpp); measurements:
   // README, the `--hessian` paragraph.
   bool exact_hessian = false;
