@@ -523,7 +523,7 @@ struct Formulation::Impl {
 
   void eval_rows(const double* x, double* g, double* jac);
 
-  // ---- the constraints' Hessian for fixed switch times (Formulation::constraint_hessian) ----
+  // ---- the constraints' Hessian (Formulation::constraint_hessian) ----
   struct HessianSink {
     int n = 0;
     const int* index = nullptr;  // n * n: entry of (i, j), i >= j, or -1
@@ -1066,7 +1066,11 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
 // accelerations, by central differences of their analytic 3 x 9 Jacobian; and bilinear in the
 // feet, the base and the forces), the kinematic box (R(e)^T (p - r): second derivatives of R in
 // closed form), and the footholds' terrain rows (the smoothed height's curvature, by central
-// differences of its gradient). Everything else is linear.
+// differences of its gradient). Everything else is linear. With switch_times, the same blocks
+// with the quantities' switch-time terms kept (constraint_hessian_first, hessian_timing), plus the
+// second-order pass: eval_rows again with second_sink set, where every add_lin(r, j, q) adds
+// (lambda_rows^T j) . d^2 q / dx^2 from q's second-order terms (segment, second_order; the force
+// hull's control points), the only part of d^2 q that is not zero.
 template <class M>
 void Formulation::Impl::add_second_order(int r, const M& j, const Lin3& q) {
   if (q.n2 == 0) return;

@@ -1,5 +1,5 @@
-// The Hessian of the Lagrangian: analytic except the switch times' rows and columns
-// (lagrangian_hessian.hpp).
+// The Hessian of the Lagrangian: analytic, the switch times' rows and columns in closed form or by
+// differences (lagrangian_hessian.hpp).
 #include "stride/nlp/lagrangian_hessian.hpp"
 
 #include <algorithm>
@@ -147,9 +147,10 @@ double LagrangianHessian::difference(size_t t, const double* x, const double* la
 void LagrangianHessian::values(const double* x, double obj_factor, const double* lambda, double cost_weight,
                                const double* diagonal, double* values) {
   std::fill(values, values + rows_.size(), 0.0);
-  // The constraints' part between variables other than switch times, analytically.
+  // The constraints' part, analytically; the switch times' rows and columns too unless they are
+  // differenced below (and without switch times, no second-order pass: nothing in it is timed).
   const bool differenced = switch_times_ == SwitchTimes::kDifferenced && !timing_.empty();
-  nlp_.constraint_hessian(x, lambda, index_.data(), values, !differenced);
+  nlp_.constraint_hessian(x, lambda, index_.data(), values, !timing_.empty() && !differenced);
   // Differenced: the switch times' rows and columns by one difference of J^T lambda per switch
   // time, evaluating and differencing only the row units that hold it (the others do not move).
   if (differenced) {

@@ -200,7 +200,8 @@ TEST(LagrangianHessianTest, ProductsMatchDirectionalDifferencesDifferencedSwitch
 
 // Entry by entry, the closed-form switch-time rows and columns against central differences of the
 // Lagrangian's gradient in each switch time (step 1e-5: truncation and rounding near 1e-7 of the
-// entries; the solver's forward differences are only good to a few 1e-5), at random points and
+// entries; the solver's forward differences are only good to a few 1e-5; a grid time within the
+// step of a force segment's knot would break a column's differences: none at this seed), at random points and
 // multipliers, on all three terrains: the products above see a random combination of each row;
 // here a wrong entry cannot hide behind a large one in its row. The entries that touch no switch
 // time are the same code in both modes and must agree exactly.
@@ -276,9 +277,11 @@ TEST(LagrangianHessianTest, ClosedFormSwitchTimesMatchCentralDifferencesEntryByE
       }
       for (int j = 0; j < n; ++j) {
         if (category[j] != VariableCategory::kTiming) continue;
+        // Per entry: relative 1e-5 of itself, plus 1e-8 of the column's largest (the differences'
+        // rounding; a column mixes force entries of order 1e3 with box entries of order 0.1).
         const double scale = column[j].lpNorm<Eigen::Infinity>();
         for (int i = 0; i < n; ++i) {
-          EXPECT_NEAR(stored[j][i], column[j][i], 1e-6 * (1.0 + scale))
+          EXPECT_NEAR(stored[j][i], column[j][i], 1e-5 * std::abs(column[j][i]) + 1e-8 * (1.0 + scale))
               << "entry (" << i << ", " << j << ") of " << terrain::terrain_name(env) << ", trial " << trial;
         }
       }

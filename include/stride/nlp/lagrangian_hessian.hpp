@@ -20,7 +20,7 @@
 // Measured (one evaluation, this VM, 2026-12-17): flat trot 848 variables, 28 switch times, 9658
 // entries in the lower triangle, 0.73 ms in closed form (differenced switch times: 2.0 ms);
 // single pallet walk 1132 variables, 32 switch times, 14614 entries, 1.24 ms (4.0 ms); phase
-// durations fixed, 0.5 ms. Differencing every column instead (a greedy coloring: 106 / 116 / 56
+// durations fixed, 0.4 ms. Differencing every column instead (a greedy coloring: 106 / 116 / 56
 // groups in its last version) took 10.5 / 20.9 / 6.7 ms.
 #pragma once
 
@@ -66,7 +66,7 @@ class LagrangianHessian {
   std::vector<double> jac_values_;
   std::vector<int> rows_, cols_;  // lower-triangle entries (row >= col)
   std::vector<int> index_;        // n * n: the entry of (i, j), i >= j, or -1
-  std::vector<int> timing_;       // the switch times (differenced columns)
+  std::vector<int> timing_;       // the switch times (the columns kDifferenced differences)
   std::vector<std::vector<std::pair<int, int>>> timing_entries_;  // per switch time: (entry, row read)
   std::vector<std::uint8_t> timing_rows_;          // per switch time, m marks: its row units' first rows
   std::vector<std::vector<int>> timing_jac_entries_;  // per switch time: the Jacobian entries of those units
