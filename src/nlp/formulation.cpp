@@ -1080,6 +1080,14 @@ void Formulation::Impl::add_second_order(int r, const M& j, const Lin3& q) {
 }
 
 void Formulation::Impl::constraint_hessian(const double* x, const double* lambda, HessianSink& sink, bool switch_times) {
+  struct Reset {  // the modes below end with the call, also when it throws
+    Impl& m;
+    ~Reset() {
+      m.hessian_timing = false;
+      m.second_sink = nullptr;
+      m.second_lambda = nullptr;
+    }
+  } reset{*this};
   hessian_timing = switch_times;
   constraint_hessian_first(x, lambda, sink);
   hessian_timing = false;
@@ -1087,15 +1095,7 @@ void Formulation::Impl::constraint_hessian(const double* x, const double* lambda
   // The second-order part: every row built from a timed quantity, through eval_rows.
   second_sink = &sink;
   second_lambda = lambda;
-  try {
-    eval_rows(x, nullptr, nullptr);
-  } catch (...) {
-    second_sink = nullptr;
-    second_lambda = nullptr;
-    throw;
-  }
-  second_sink = nullptr;
-  second_lambda = nullptr;
+  eval_rows(x, nullptr, nullptr);
 }
 
 void Formulation::Impl::constraint_hessian_first(const double* x, const double* lambda, HessianSink& sink) {
