@@ -29,7 +29,29 @@ pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_package(GTest REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
-# The flashed binary must run on any x86-64 locomotion computer, so no -march=native here.
+# The instruction set. The locomotion computer is an Intel i7 (the paper's i7-7500U; every i7
+# since Haswell, 2013, has AVX2 and FMA): x86-64-v3 (AVX2, FMA, BMI2), which makes the KKT
+# factorization 15-45 % faster than plain x86-64 (README, "The KKT solver"). -DSTRIDE_ARCH=x86-64
+# builds a binary for any x86-64; a v3 binary started on a CPU without AVX2 or FMA stops with a
+# message naming this option (src/arch_check.cpp), never with SIGILL. The tests run on the build
+# machine, so a v3 build is only configured where that machine can run it.
+set(STRIDE_ARCH "x86-64-v3" CACHE STRING "-march for every target: x86-64-v3 (AVX2, FMA) or x86-64")
+set_property(CACHE STRIDE_ARCH PROPERTY STRINGS x86-64-v3 x86-64)
+if(NOT STRIDE_ARCH MATCHES "^x86-64(-v3)?$")
+  message(FATAL_ERROR "STRIDE_ARCH=${STRIDE_ARCH}; allowed: x86-64-v3, x86-64")
+endif()
+if(STRIDE_ARCH STREQUAL "x86-64-v3")
+  set(probe ${CMAKE_BINARY_DIR}/arch_probe.c)
+  file(WRITE ${probe} "int main(void) { __builtin_cpu_init(); return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") ? 0 : 1; }\n")
+  try_run(STRIDE_ARCH_RUNS STRIDE_ARCH_COMPILES ${CMAKE_BINARY_DIR}/arch_probe ${probe})
+  if(NOT STRIDE_ARCH_COMPILES OR NOT STRIDE_ARCH_RUNS EQUAL 0)
+    message(WARNING "stride: this machine's CPU lacks AVX2 or FMA; building for plain x86-64 "
+                    "(STRIDE_ARCH=x86-64) so that the tests can run here")
+    set(STRIDE_ARCH "x86-64" CACHE STRING "-march for every target: x86-64-v3 (AVX2, FMA) or x86-64" FORCE)
+  endif()
+endif()
+message(STATUS "stride: -march=${STRIDE_ARCH}")
+add_compile_options(-march=${STRIDE_ARCH})
 
 # Source files of one module: src/<module>/*.cpp. A helper so that every module is declared the
 # same way and new files are picked up without editing this file.
@@ -80,7 +102,10 @@ stride_module(app DEPS stride_learn stride_nlp stride_wbc stride_sim stride_mode
 add_library(stride_alloc_hooks OBJECT src/core/alloc_hooks.cpp)
 target_include_directories(stride_alloc_hooks PUBLIC ${CMAKE_SOURCE_DIR}/include)
 
-add_executable(stride src/main.cpp $<TARGET_OBJECTS:stride_alloc_hooks>)
+add_executable(stride src/main.cpp src/arch_check.cpp $<TARGET_OBJECTS:stride_alloc_hooks>)
+# The check itself must run on any x86-64: plain instructions for its file (the later -march wins).
+set_source_files_properties(src/arch_check.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64"
+                            COMPILE_DEFINITIONS "STRIDE_ARCH_V3=$<STREQUAL:${STRIDE_ARCH},x86-64-v3>")
 target_link_libraries(stride PRIVATE stride_app)
 
 enable_testing()

@@ -251,7 +251,7 @@ ProblemSpec pallet_spec(terrain::TerrainKind env) {
   s.steps = 16;
   if (env == terrain::TerrainKind::kDoublePallet) {
     s.walk_start = 1;
-    s.final_foothold_min_z = terrain::kDoubleSecondHeight - 0.01;
+    s.final_foothold_min_z = terrain::kDoubleSecondHeight - 0.002;
   }
   return s;
 }

@@ -432,11 +432,11 @@ TEST(SolverTest, SinglePalletClimbEndsOnTopAndCostsSmoothIt) {
 // step last) is what makes it solvable: with LH first the bounded problem did not reach
 // feasibility from the heuristic in 100 iterations (measured when the bound was introduced), and
 // without the bound the left hind foot stayed on the first step, 0.13 m before the second edge.
-// The last start, the task space's corner, is on a knife's edge: any change of the KKT
-// factorization's rounding (an x86-64-v3 build; AVX2 kernels for the wide supernodes' products,
-// both tried in the eleventh session) turned its plan into one with the right hind foot on the
-// second edge (z 0.1595, edge cost 103 against 6.7); with the last footholds bounded at 0.163
-// instead of 0.155 it held (the README's "The KKT solver" and the issue note have the figures).
+// The last start, the task space's corner, was on a knife's edge with the last footholds bounded
+// 1 cm under the top: a change of the KKT factorization's rounding (the x86-64-v3 build; AVX2
+// kernels for the wide supernodes' products) turned its plan into one with the right hind foot on
+// the second edge (z 0.1595, edge cost 103 against 6.7). The bound is 2 mm under the top since
+// (pallet_spec), and that plan ends on top in both builds.
 TEST(SolverTest, DoublePalletEndsWithAllFeetOnTheSecondBox) {
   const Eigen::Vector3d starts[] = {{-1.0, 0.3, 0.2}, {-0.7, -0.4, 0.3}, {-1.3, 0.5, -0.2}, {-1.5, -0.7, 0.5}};
   for (const Eigen::Vector3d& start : starts) {

@@ -112,8 +112,10 @@ struct ProblemSpec {
   // end, LH last) and reach the top box with the CoM near the goal. Starting with LH, its last step
   // ended 1.2 s before the horizon, with the CoM still 0.4 m behind the goal, out of reach of it.
   int walk_start = 0;
-  // Every foot's last foothold at least this high (pallet_spec: the top box's height minus 1 cm,
-  // so that all four feet end on top); -inf: no bound. A bound on variables: kFixFeet has no
+  // Every foot's last foothold at least this high (pallet_spec: the top box's height minus 2 mm,
+  // so that all four feet end on top: the smoothed height is there 2.9 smoothing widths past the
+  // edge, 1.7 cm; with 1 cm, the middle of the step's smoothing, a foot could end on the edge, at
+  // z 0.1595, which one plan did when its rounding moved; eleventh session); -inf: no bound. A bound on variables: kFixFeet has no
   // foothold variables and keeps the heuristic's footholds (nominal stance under the goal, on top).
   double final_foothold_min_z = -std::numeric_limits<double>::infinity();
 };
