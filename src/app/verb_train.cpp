@@ -154,9 +154,9 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   if (spec.box_half_max != Eigen::Vector3d::Zero()) {
     h = learn::fnv1a(spec.box_half_max.data(), sizeof(double) * 3, h);
   }
-  // The bound on the last footholds since it moved from 1 cm to 2 mm under the double pallet's top
-  // (data made under the 1 cm bound, and the other terrains', keep their hashes).
-  if (std::isfinite(spec.final_foothold_min_z) && spec.final_foothold_min_z != terrain::kDoubleSecondHeight - 0.01) {
+  // The bound on the last footholds, where there is one (the double pallet's, since it moved from
+  // 1 cm to 2 mm under the top: data made before hashed without it, so theirs differ).
+  if (std::isfinite(spec.final_foothold_min_z)) {
     h = learn::fnv1a(&spec.final_foothold_min_z, sizeof(double), h);
   }
   // A projection's variable scaling (only projections: the heuristic's outcomes stay valid).
