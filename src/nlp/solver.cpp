@@ -367,6 +367,16 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
     o.SetStringValue("linear_solver", "mumps");
   }
   o.SetStringValue("nlp_scaling_method", "user-scaling");
+  // The search direction from one back-solve, without Ipopt's residual check and iterative
+  // refinement (at least one extra back-solve and two KKT matrix-vector products through its
+  // compound matrices per direction). The adaptive barrier's probing solves skip them already.
+  // Measured with SparseLdl, interleaved runs (the costed solve from the heuristic, sampled tasks
+  // of seed 77): single pallet 20 tasks 685-713 -> 573-617 ms, the same iterations (88.5 /
+  // 88.4); 40 tasks each, median / mean cost / over 50: single pallet 6.72 / 7.72 / 0 -> 6.54 /
+  // 7.47 / 0, double 9.72 / 28.3 / 4 -> 10.17 / 24.2 / 3 (an L-BFGS costed solve ends on its
+  // budget, so single plans move either way), 674 -> 562 ms; flat ground (exact route) 30 tasks
+  // 30.6 -> 30.2 iterations, 142-174 -> 115-141 ms, every plan's cost the same to 1e-3.
+  o.SetStringValue("fast_step_computation", "yes");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
   const std::array<double, kNumCategories> scale =

@@ -26,8 +26,8 @@ SolveStatus map_ipopt_status(int ipopt_status);
 // multipliers and no MC64 matching. 2: the edge cost leaves out the footholds the task fixes (the
 // same plans, lower costs where a foot starts near an edge).
 // 3: the KKT systems solved by SparseLdl instead of MUMPS, with the constraints' block always
-// regularized.
-inline constexpr int kSolverSettingsRevision = 3;
+// regularized. 4: Ipopt's search directions without iterative refinement (fast_step_computation).
+inline constexpr int kSolverSettingsRevision = 4;
 
 // How Ipopt factorizes its KKT systems: SparseLdl (sparse_ldl.hpp: a supernodal LDL^T without
 // pivoting, behind Ipopt's MA27 interface) or Debian's MUMPS 5.5 (sequential). Measured (README,
