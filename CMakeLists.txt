@@ -79,7 +79,7 @@ stride_module(nlp DEPS stride_terrain stride_model stride_core PRIVATE_DEPS PkgC
 stride_module(learn DEPS stride_nlp stride_core Eigen3::Eigen)
 # Trained initializers: weights/<gait>_<terrain>.bin become arrays in the executable at build time
 # (CONVENTIONS 7); nothing generated is checked in.
-file(GLOB STRIDE_WEIGHTS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/weights/*.bin)
+file(GLOB STRIDE_WEIGHTS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/weights/*.bin ${CMAKE_SOURCE_DIR}/weights/*.bin.txt)
 set(STRIDE_EMBEDDED ${CMAKE_BINARY_DIR}/generated/embedded_weights.cpp)
 add_custom_command(OUTPUT ${STRIDE_EMBEDDED}
   COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_SOURCE_DIR}/weights -DOUT=${STRIDE_EMBEDDED}

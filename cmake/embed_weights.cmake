@@ -1,5 +1,7 @@
 # Turns every weights/<name>.bin into a const std::uint8_t array in one generated C++ file, with
-# its size from sizeof, and a table of (name, data, size) that stride::learn looks weights up in.
+# its size from sizeof, and a table of (name, data, size, cost threshold) that stride::learn looks
+# weights up in; the cost threshold is the cost_threshold line of <name>.bin.txt, the fit report
+# (0 where there is none).
 # Run at build time: cmake -DDIR=<weights dir> -DOUT=<file.cpp> -P embed_weights.cmake
 file(GLOB files ${DIR}/*.bin)
 list(SORT files)
@@ -14,7 +16,18 @@ foreach(f ${files})
   string(REGEX REPLACE "([0-9a-f][0-9a-f])" "0x\\1," hex "${hex}")
   string(REGEX REPLACE "((0x..,){32})" "\\1\n" hex "${hex}")
   string(APPEND body "alignas(8) const std::uint8_t kData${index}[] = {\n${hex}\n};\n")
-  string(APPEND table "    {\"${name}\", kData${index}, sizeof kData${index}},\n")
+  set(threshold "0.0")
+  if(EXISTS ${f}.txt)
+    file(STRINGS ${f}.txt lines REGEX "^cost_threshold ")
+    if(lines)
+      list(GET lines 0 line)
+      string(REGEX REPLACE "^cost_threshold +" "" threshold "${line}")
+      if(NOT threshold MATCHES "^[0-9.eE+-]+$")
+        message(FATAL_ERROR "${f}.txt: cost_threshold '${threshold}' is not a number")
+      endif()
+    endif()
+  endif()
+  string(APPEND table "    {\"${name}\", kData${index}, sizeof kData${index}, ${threshold}},\n")
   math(EXPR index "${index} + 1")
 endforeach()
 string(APPEND body "}  // namespace\n\nstd::span<const EmbeddedWeights> embedded_weights() {\n")

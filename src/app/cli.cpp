@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 
 namespace stride::app {
@@ -170,6 +171,17 @@ long Args::get_int(const std::string& name, long min, long max) const {
   if (text.empty() || end != text.c_str() + text.size() || errno != 0 || v < min || v > max) {
     throw UsageError("--" + name + " '" + text + "': expected an integer in [" +
                      std::to_string(min) + ", " + std::to_string(max) + "]");
+  }
+  return v;
+}
+
+double refine_above(const std::string& text, double auto_value) {
+  if (text == "auto") return auto_value;
+  if (text == "off") return std::numeric_limits<double>::infinity();
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || !std::isfinite(v) || v <= 0.0) {
+    throw UsageError("--refine-above '" + text + "': expected auto, off or a positive cost");
   }
   return v;
 }

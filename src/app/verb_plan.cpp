@@ -4,6 +4,8 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <limits>
+#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -102,6 +104,7 @@ int verb_plan(int argc, char** argv) {
       .option("init", "INIT", "initial guess: heuristic or learned (the MLP built into the binary)", "heuristic")
       .option("weights", "FILE", "learned: a weights file instead of the built-in ones")
       .flag("refine", "learned: run the costed solve from the guess (default: only project it onto the constraints)")
+      .option("refine-above", "COST", "learned: when the projected plan costs more than this, continue with the costed solve (exact Hessian) from it; auto: the weights' cost threshold (their fit report's) on the pallets, off on flat ground (see nlp/scenario.hpp); off: never", "auto")
       .option("iters", "N", "Ipopt iteration limit", "100")
       .option("proximity", "W", "learned: weight of the distance to the guess in the projection", "10")
       .option("projection-cost", "W", "learned: weight of the costs in the projection (default: 0.03 flat and double pallet, 0.1 single pallet)")
@@ -164,18 +167,26 @@ int verb_plan(int argc, char** argv) {
   options.proximity_weight = args.get_double("proximity", 0.0, 1e6);
   options.projection_cost_weight = args.has("projection-cost") ? args.get_double("projection-cost", 0.0, 1e6)
                                                                : nlp::projection_cost_weight(spec.env);
-  nlp::Solver solver(problem, options);
-  Eigen::VectorXd x0(problem.num_variables());
-  double init_ms = 0.0, init_violation = 0.0;
+  std::optional<learn::LearnedInitializer> initializer;
   if (learned) {
     if (spec.variant != nlp::Variant::kFull) {
       throw UsageError("--init learned: the shipped initializers are for the full problem (no --fix-phases / --fix-feet)");
     }
-    const learn::LearnedInitializer initializer =
-        args.has("weights") ? learn::LearnedInitializer::from_file(args.get("weights"), problem)
-                            : learn::LearnedInitializer::embedded(problem);
+    initializer.emplace(args.has("weights") ? learn::LearnedInitializer::from_file(args.get("weights"), problem)
+                                            : learn::LearnedInitializer::embedded(problem));
+    if (options.project_only && spec.costs.any()) {
+      options.refine_above_cost =
+          refine_above(args.get("refine-above"), nlp::learned_refines_costly_projections(env)
+                                                     ? initializer->cost_threshold()
+                                                     : std::numeric_limits<double>::infinity());
+    }
+  }
+  nlp::Solver solver(problem, options);
+  Eigen::VectorXd x0(problem.num_variables());
+  double init_ms = 0.0, init_violation = 0.0;
+  if (learned) {
     const std::int64_t t0 = core::now_ns();
-    initializer.guess(task_in, pallet, x0);
+    initializer->guess(task_in, pallet, x0);
     init_ms = (core::now_ns() - t0) / 1e6;
   } else {
     const std::int64_t t0 = core::now_ns();
@@ -229,6 +240,7 @@ int verb_plan(int argc, char** argv) {
     w.key("init_violation_by_block").begin_object();
     for (const auto& [name, v] : init_blocks) w.field(name, v);
     w.end_object()
+        .field("refined", r.refined)
         .field("iterations", r.iterations)
         .field("status", nlp::status_name(r.status))
         .field("ipopt_status", r.ipopt_status)

@@ -326,6 +326,11 @@ int run(const Args& args) {
       initializer.guess(task_xyyaw, no_pallet, x0);
       options.project_only = true;
       options.projection_cost_weight = nlp::projection_cost_weight(problem.spec().env);
+      // A projected plan costlier than the weights' threshold continues with the costs where
+      // stride plan's --refine-above auto does so (nlp::learned_refines_costly_projections).
+      if (nlp::learned_refines_costly_projections(problem.spec().env)) {
+        options.refine_above_cost = initializer.cost_threshold();
+      }
     } else {
       problem.heuristic(x0);
     }
@@ -333,8 +338,8 @@ int run(const Args& args) {
     nlp::Solver solver(problem, options);
     plan_result = solver.solve(x0);
     if (!json) {
-      std::fprintf(stderr, "stride run: plan (%s init) %s after %d iterations in %.0f ms (violation %.1e, cost %.4g)\n",
-                   init.c_str(), nlp::status_name(plan_result.status), plan_result.iterations,
+      std::fprintf(stderr, "stride run: plan (%s init%s) %s after %d iterations in %.0f ms (violation %.1e, cost %.4g)\n",
+                   init.c_str(), plan_result.refined ? ", refined" : "", nlp::status_name(plan_result.status), plan_result.iterations,
                    plan_result.solve_ms, plan_result.max_violation, plan_result.cost);
     }
     plan_table = std::make_unique<PlanTable>(problem, plan_result.x, 1.0 / board.control_rate_hz,

@@ -108,6 +108,9 @@ struct GenConfig {
   bool project = false; // solve mode: project the guess onto the constraints only
   double proximity = 10.0;        // project mode: weight of the distance to the guess
   double projection_cost = 0.3;   // project mode: weight of the costs beside the distance
+  // project mode, learned: SolverOptions::refine_above_cost (infinity: never; eval's
+  // --refine-above, the weights' cost threshold by default).
+  double refine_above_cost = std::numeric_limits<double>::infinity();
   terrain::PalletPose pallet = learn::kCanonicalPallet;
   std::string out;
   bool quiet = false;
@@ -122,6 +125,10 @@ struct GenConfig {
     }
     std::snprintf(b, sizeof b, "/project:%g,%g", proximity, projection_cost);
     t += project ? b : "/full";
+    if (project && std::isfinite(refine_above_cost)) {
+      std::snprintf(b, sizeof b, "/refine:%.4g", refine_above_cost);  // exact: in the hash
+      t += b;
+    }
     if (!canonical(pallet)) t += "@pallet";  // not training data (fit refuses it)
     return t;
   }
@@ -163,6 +170,10 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   if (c.project) {
     const std::array<double, nlp::kNumCategories> scale = projection_scale_for(c);
     h = learn::fnv1a(scale.data(), sizeof scale, h);
+  }
+  // A projection continued with the costs when its plan costs more (eval's --refine-above).
+  if (c.project && std::isfinite(c.refine_above_cost)) {
+    h = learn::fnv1a(&c.refine_above_cost, sizeof(double), h);
   }
   return h == 0 ? 1 : h;
 }
@@ -211,6 +222,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     options.project_only = c.project;
     options.proximity_weight = c.proximity;
     options.projection_cost_weight = c.projection_cost;
+    if (c.project && learned) options.refine_above_cost = c.refine_above_cost;
     options.exact_hessian = exact_hessian_for(c);
     options.projection_scale = projection_scale_for(c);
     nlp::Solver solver(p.nlp, options);
@@ -905,7 +917,8 @@ int train_eval(int argc, char** argv) {
   Args args("stride train eval",
             "Compares the heuristic and learned initializers on held-out tasks (another seed than\n"
             "the training's): each solves every task (heuristic: the full costed solve; learned:\n"
-            "projection of the guess onto the constraints) and the statistics are read from the\n"
+            "projection of the guess onto the constraints, continued with the costs where the\n"
+            "projected plan costs more than the weights' threshold, --refine-above) and the statistics are read from the\n"
             "per-iteration traces. A task converges at the first iterate feasible to 1e-4 whose cost\n"
             "is at most the filter threshold (from the shipped weights' .txt, or --threshold).");
   add_common(args);
@@ -920,6 +933,7 @@ int train_eval(int argc, char** argv) {
       .option("projection-cost", "W", "learned, project: weight of the costs beside the distance (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
       .option("pallet", "X,Y,YAW", "pallet pose (the learned guesses are moved to it)", "0,0,0")
+      .option("refine-above", "COST", "learned, project: a projected plan costlier than this continues with the costed solve (exact Hessian), as stride plan and run do; auto: each weights' own cost threshold (fit report) on the pallets, off on flat ground; off: never", "auto")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
       .flag("no-heuristic-project", "leave out the heuristic guess under the projection's stop rule")
       .flag("no-heuristic", "leave out the heuristic's costed solve (for a learned-only evaluation of many tasks: it is the slow one, about 1.5 s a task on the pallets)")
@@ -994,6 +1008,11 @@ int train_eval(int argc, char** argv) {
     g.proximity = args.get_double("proximity", 0.0, 1e6);
     g.projection_cost = args.has("projection-cost") ? args.get_double("projection-cost", 0.0, 1e6)
                                                     : nlp::projection_cost_weight(env);
+    if (g.project && !e.weights.empty()) {
+      g.refine_above_cost = refine_above(args.get("refine-above"), nlp::learned_refines_costly_projections(env)
+                                                                       ? load_initializer(e.weights, p.nlp).cost_threshold()
+                                                                       : std::numeric_limits<double>::infinity());
+    }
     g.out = out + "/" + e.name;
     g.label = env_name + " eval " + e.name;
     run_gen(g);

@@ -1,8 +1,13 @@
 // The learned initializer: layout check, inference, frame change, bounds.
 #include "stride/learn/initializer.hpp"
 
+#include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <limits>
+#include <sstream>
 #include <stdexcept>
+#include <string>
 
 #include "stride/learn/embedded_weights.hpp"
 
@@ -12,8 +17,12 @@ std::string weights_name(const nlp::ProblemSpec& spec) {
   return std::string(nlp::gait_name(spec.gait)) + "_" + std::string(terrain::terrain_name(spec.env));
 }
 
-LearnedInitializer::LearnedInitializer(Mlp mlp, const nlp::Formulation& nlp, std::string origin)
-    : mlp_(std::move(mlp)), nlp_(&nlp), origin_(std::move(origin)) {
+LearnedInitializer::LearnedInitializer(Mlp mlp, const nlp::Formulation& nlp, std::string origin,
+                                       double cost_threshold)
+    : mlp_(std::move(mlp)), nlp_(&nlp), origin_(std::move(origin)),
+      cost_threshold_(cost_threshold > 0.0 && std::isfinite(cost_threshold)
+                          ? cost_threshold
+                          : std::numeric_limits<double>::infinity()) {
   const nlp::ProblemSpec& spec = nlp.spec();
   char what[400];
   auto fail = [&](const char* detail) {
@@ -45,7 +54,7 @@ LearnedInitializer LearnedInitializer::embedded(const nlp::Formulation& nlp) {
   for (const EmbeddedWeights& w : embedded_weights()) {
     if (name == w.name) {
       return LearnedInitializer(Mlp::from_bytes(w.data, w.size, file + " (embedded)"), nlp,
-                                file + " (embedded)");
+                                file + " (embedded)", w.cost_threshold);
     }
   }
   throw std::runtime_error("no learned initializer for " + name + " in this executable: " + file +
@@ -54,7 +63,20 @@ LearnedInitializer LearnedInitializer::embedded(const nlp::Formulation& nlp) {
 }
 
 LearnedInitializer LearnedInitializer::from_file(const std::string& path, const nlp::Formulation& nlp) {
-  return LearnedInitializer(Mlp::load(path), nlp, path);
+  // The fit report next to the weights (stride train fit writes FILE.txt): "cost_threshold C".
+  double threshold = 0.0;
+  std::ifstream report(path + ".txt");
+  std::string line;
+  while (std::getline(report, line)) {
+    std::istringstream words(line);
+    std::string key;
+    double value = 0.0;
+    if (words >> key >> value && key == "cost_threshold") {
+      threshold = value;
+      break;
+    }
+  }
+  return LearnedInitializer(Mlp::load(path), nlp, path, threshold);
 }
 
 void LearnedInitializer::guess(const Eigen::Vector3d& task, const terrain::PalletPose& pallet,

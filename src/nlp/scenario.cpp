@@ -44,6 +44,8 @@ ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs) {
 
 bool costed_solve_uses_exact_hessian(terrain::TerrainKind env) { return env == terrain::TerrainKind::kFlat; }
 
+bool learned_refines_costly_projections(terrain::TerrainKind env) { return env != terrain::TerrainKind::kFlat; }
+
 double pallet_goal_u(terrain::TerrainKind env) {
   return env == terrain::TerrainKind::kDoublePallet ? 0.25 : 0.0;
 }

@@ -423,7 +423,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
   s.adapter->set_projection_scale(scale);
-  if (options.exact_hessian) {
+  if (options.exact_hessian || (options.project_only && std::isfinite(options.refine_above_cost))) {
     s.hessian = std::make_unique<LagrangianHessian>(nlp);
     s.adapter->set_hessian(s.hessian.get());
   }
@@ -439,8 +439,11 @@ double Solver::prepare(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   o.max_iter = 1;
   try {
     solve(x0);  // the projection, or the L-BFGS run (the first phase of every costed solve)
-    if (kept.exact_hessian && !kept.project_only && impl_->nlp.spec().costs.any()) {
-      o.two_phase = false;  // the Newton run alone
+    const bool refines = kept.project_only && std::isfinite(kept.refine_above_cost);
+    if ((kept.exact_hessian || refines) && (!kept.project_only || refines) && impl_->nlp.spec().costs.any()) {
+      o.project_only = false;  // the Newton run alone
+      o.exact_hessian = true;
+      o.two_phase = false;
       solve(x0);
     }
   } catch (...) {
@@ -537,6 +540,26 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
     rs = s.optimize(tnlp, project, true);
     a.keep_if_best(a.x());
   }
+  // A projection that ended on a costly feasible plan (SolverOptions::refine_above_cost): the
+  // costs from there with the exact Hessian, as the exact route's Newton phase above.
+  if (project && costs && std::isfinite(s.options.refine_above_cost) && a.iterations() < s.options.max_iter &&
+      !a.timed_out() && s.nlp.max_violation(a.x().data()) <= s.options.constraint_tol &&
+      s.nlp.cost(a.x().data()) > s.options.refine_above_cost) {
+    exact_ran = true;
+    a.x0() = a.x();
+    a.set_stop_when_feasible(false);
+    a.set_proximity(0.0, 0.0);  // the costs alone, in Formulation::scaling
+    a.set_phase(true);
+    a.keep_if_best(a.x());
+    o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
+    o.SetStringValue("mu_strategy", "monotone");
+    o.SetNumericValue("mu_init", 3e-2);
+    for (const char* name : {"bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac"}) {
+      o.SetNumericValue(name, 1e-2);
+    }
+    rs = s.optimize(tnlp, false, true);
+    a.keep_if_best(a.x());
+  }
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
     a.x0() = a.x();
@@ -555,6 +578,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   r.ipopt_status = static_cast<int>(rs);
   r.status = a.timed_out() ? SolveStatus::kMaxIter : map_ipopt_status(r.ipopt_status);
   r.iterations = a.iterations();
+  r.refined = project && exact_ran;
   r.solve_ms = (t_end - s.adapter->t_start()) / 1e6;
   r.first_iter_ms = r.iterations > 0 ? (s.adapter->t_first() - s.adapter->t_start()) / 1e6 : r.solve_ms;
   r.mean_iter_ms = r.iterations > 0 ? r.solve_ms / r.iterations : r.solve_ms;
@@ -567,7 +591,8 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
       r.max_violation <= s.options.constraint_tol) {
     r.status = SolveStatus::kConverged;  // stopped at the first feasible iterate, as asked
   }
-  if (costs && !project && a.has_best() && (r.max_violation > s.options.constraint_tol || a.best_cost() < r.cost)) {
+  if (costs && (!project || exact_ran) && a.has_best() &&
+      (r.max_violation > s.options.constraint_tol || a.best_cost() < r.cost)) {
     r.x = a.best_x();
     r.cost = s.nlp.cost(r.x.data());
     r.max_violation = s.nlp.max_violation(r.x.data());

@@ -98,6 +98,7 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
   EXPECT_EQ(json_value(plan.out, "init"), "learned") << plan.out;
   EXPECT_EQ(json_value(plan.out, "status"), "converged") << plan.out;
   EXPECT_EQ(json_value(plan.out, "hessian"), "limited-memory") << "a projection takes L-BFGS: " << plan.out;
+  EXPECT_EQ(json_value(plan.out, "refined"), "false") << "flat ground's learned plans are not refined: " << plan.out;
   EXPECT_EQ(plan.exit_code, 0);
   {
     // The result's violation per constraint block and of the bounds, all within the tolerance.
@@ -114,6 +115,12 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
   EXPECT_EQ(wrong.exit_code, 1);
   EXPECT_NE(wrong.out.find(dir + "/net.bin"), std::string::npos) << wrong.out;
   EXPECT_NE(wrong.out.find("outputs"), std::string::npos) << wrong.out;
+  // --refine-above takes auto, off or a positive cost.
+  for (const char* bad : {"x", "0", "-3", "nan"}) {
+    const Output o = run_stride(std::string("plan --env single_pallet --task -1,0,0 --init learned --refine-above ") + bad);
+    EXPECT_EQ(o.exit_code, 2) << bad;
+    EXPECT_NE(o.out.find("expected auto, off or a positive cost"), std::string::npos) << o.out;
+  }
   // An eval on the training seed is refused (not held out).
   const Output same_seed = run_stride("train eval --env flat --tasks 2 --seed 5 --weights " + dir +
                                       "/net.bin --no-shipped --out " + dir + "/eval");

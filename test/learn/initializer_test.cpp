@@ -7,6 +7,10 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
 #include <vector>
 
 #include "stride/config/board.hpp"
@@ -34,6 +38,14 @@ Mlp constant_network(nlp::Formulation& f, const Eigen::VectorXd& x) {
                       x.cast<float>(), Eigen::VectorXf::Ones(n));
   m.set_layout_hash(f.layout_hash());
   return m;
+}
+
+// A projection of a learned guess as stride plan --init learned makes it (refinement aside).
+nlp::SolverOptions projection_options(terrain::TerrainKind env) {
+  nlp::SolverOptions options;
+  options.project_only = true;
+  options.projection_cost_weight = nlp::projection_cost_weight(env);
+  return options;
 }
 
 TEST(InitializerTest, RefusesANetworkOfAnotherLayoutNamingTheFile) {
@@ -128,10 +140,7 @@ TEST(ShippedWeightsTest, ProjectionsOfTheGuessConvergeInAFewIterations) {
     const terrain::HeightMap map(env, kCanonicalPallet);
     nlp::Formulation f(nlp::scenario_spec(env, true), robot(), map);
     const LearnedInitializer init = LearnedInitializer::embedded(f);
-    nlp::SolverOptions options;
-    options.project_only = true;
-    options.projection_cost_weight = nlp::projection_cost_weight(env);
-    nlp::Solver solver(f, options);
+    nlp::Solver solver(f, projection_options(env));
     Eigen::VectorXd x(f.num_variables());
     std::vector<int> iterations;
     constexpr int kTasks = 9;
@@ -148,6 +157,79 @@ TEST(ShippedWeightsTest, ProjectionsOfTheGuessConvergeInAFewIterations) {
     }
     std::sort(iterations.begin(), iterations.end());
     EXPECT_LE(iterations[kTasks / 2], 6) << terrain::terrain_name(env);
+  }
+}
+
+// The fit report's cost threshold travels with the weights: built into the executable from
+// weights/<name>.bin.txt, read from FILE.txt next to a weights file, infinity without a report.
+TEST(InitializerTest, CostThresholdComesFromTheFitReport) {
+  const terrain::HeightMap map(terrain::TerrainKind::kSinglePallet, kCanonicalPallet);
+  nlp::Formulation f(nlp::scenario_spec(terrain::TerrainKind::kSinglePallet, true), robot(), map);
+  double shipped = 0.0;
+  {
+    std::ifstream report(std::string(STRIDE_SOURCE_DIR) + "/weights/walk_single_pallet.bin.txt");
+    std::string line;
+    while (std::getline(report, line)) {
+      if (line.rfind("cost_threshold ", 0) == 0) shipped = std::stod(line.substr(15));
+    }
+  }
+  ASSERT_GT(shipped, 0.0);
+  EXPECT_EQ(LearnedInitializer::embedded(f).cost_threshold(), shipped);
+
+  const std::filesystem::path file = std::filesystem::temp_directory_path() / "stride_threshold_test.bin";
+  Eigen::VectorXd x(f.num_variables());
+  f.heuristic(x);
+  constant_network(f, x).save(file.string());
+  std::filesystem::remove(file.string() + ".txt");
+  EXPECT_EQ(LearnedInitializer::from_file(file.string(), f).cost_threshold(),
+            std::numeric_limits<double>::infinity());
+  std::ofstream(file.string() + ".txt") << "# a fit report\nenv single_pallet\ncost_threshold 7.25\nkept 3\n";
+  EXPECT_EQ(LearnedInitializer::from_file(file.string(), f).cost_threshold(), 7.25);
+  std::filesystem::remove(file);
+  std::filesystem::remove(file.string() + ".txt");
+}
+
+// A projection that lands on a plan costlier than the threshold (SolverOptions::refine_above_cost)
+// goes on with the costs and the exact Hessian from that plan: the same first iterations, then a
+// cheaper feasible plan (the flat ground's learned plans do not: learned_refines_costly_projections). Task 268 of seed 3003 (1.44 m back, 0.51 m aside, yawed -24 degrees, a
+// corner of the task space) projects to cost 16.1, above the shipped threshold (9.38); refined,
+// 10-11. A cheap projection is left as it is.
+TEST(ShippedWeightsTest, ACostlyProjectionIsRefinedWithTheCosts) {
+  const auto env = terrain::TerrainKind::kSinglePallet;
+  ASSERT_TRUE(nlp::learned_refines_costly_projections(env));
+  const terrain::HeightMap map(env, kCanonicalPallet);
+  nlp::Formulation f(nlp::scenario_spec(env, true), robot(), map);
+  const LearnedInitializer init = LearnedInitializer::embedded(f);
+  nlp::SolverOptions options = projection_options(env);
+  nlp::Solver project(f, options);
+  options.refine_above_cost = init.cost_threshold();
+  nlp::Solver refine(f, options);
+  Eigen::VectorXd x(f.num_variables());
+  for (const int index : {268, 0}) {
+    const Eigen::Vector3d task = sample_task(env, 3003, index);
+    f.set_task(nlp::scenario_task(env, task, kCanonicalPallet));
+    init.guess(task, kCanonicalPallet, x);
+    const nlp::SolveResult p = project.solve(x);
+    const nlp::SolveResult& r = refine.solve(x);
+    ASSERT_EQ(p.status, nlp::SolveStatus::kConverged) << index;
+    ASSERT_EQ(r.status, nlp::SolveStatus::kConverged) << index;
+    EXPECT_FALSE(p.refined);
+    EXPECT_LE(r.max_violation, 1e-4) << index;
+    std::printf("task %d: projection cost %.3f after %d iterations; with refine_above_cost %.3f: cost %.3f after %d (%s)\n",
+                index, p.cost, p.iterations, init.cost_threshold(), r.cost, r.iterations, r.refined ? "refined" : "as projected");
+    if (index == 268) {
+      ASSERT_GT(p.cost, init.cost_threshold());
+      EXPECT_TRUE(r.refined);
+      EXPECT_GT(r.iterations, p.iterations);
+      EXPECT_LT(r.cost, p.cost - 3.0);
+      // (Entry p.iterations is the Newton run's start, the plan after Ipopt's bound push.)
+      for (int k = 0; k < p.iterations; ++k) EXPECT_EQ(r.trace_violation[k], p.trace_violation[k]) << k;
+    } else {
+      ASSERT_LE(p.cost, init.cost_threshold());
+      EXPECT_FALSE(r.refined);
+      EXPECT_EQ(r.iterations, p.iterations);
+      EXPECT_EQ((r.x - p.x).lpNorm<Eigen::Infinity>(), 0.0);
+    }
   }
 }
 

@@ -69,6 +69,10 @@ class UsageError : public std::exception {
 // anywhere in a checkout and an installed tree can keep its data beside the binary.
 std::string resolve_data_path(const std::string& path);
 
+// --refine-above TEXT of the learned plans: "auto" (the weights' cost threshold, auto_value;
+// infinity when they have none), "off" (infinity: never) or a positive cost. Throws UsageError.
+double refine_above(const std::string& text, double auto_value);
+
 int main(int argc, char** argv);
 
 }  // namespace stride::app

@@ -12,6 +12,7 @@ struct EmbeddedWeights {
   const char* name;  // the file name without .bin
   const std::uint8_t* data;
   std::size_t size;
+  double cost_threshold;  // the fit report's (weights/<name>.bin.txt); 0: none
 };
 
 std::span<const EmbeddedWeights> embedded_weights();

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <string>
 
 #include "stride/learn/mlp.hpp"
@@ -28,12 +29,13 @@ std::string weights_name(const nlp::ProblemSpec& spec);
 class LearnedInitializer {
  public:
   // Throws std::runtime_error naming origin when the network's inputs, outputs or layout hash do
-  // not match the problem.
-  LearnedInitializer(Mlp mlp, const nlp::Formulation& nlp, std::string origin);
-  // The weights built into this executable for the problem (weights/<weights_name>.bin); throws
-  // when there are none, naming the file and how to make it.
+  // not match the problem. cost_threshold: see cost_threshold() (<= 0: none).
+  LearnedInitializer(Mlp mlp, const nlp::Formulation& nlp, std::string origin, double cost_threshold = 0.0);
+  // The weights built into this executable for the problem (weights/<weights_name>.bin, with the
+  // cost threshold of its fit report); throws when there are none, naming the file and how to make
+  // it.
   static LearnedInitializer embedded(const nlp::Formulation& nlp);
-  // From a file (stride train fit / cycle output).
+  // From a file (stride train fit / cycle output), the cost threshold from FILE.txt when it has one.
   static LearnedInitializer from_file(const std::string& path, const nlp::Formulation& nlp);
 
   // The guess for the problem's current task (set_task first), which came from the command-line
@@ -41,6 +43,10 @@ class LearnedInitializer {
   void guess(const Eigen::Vector3d& task, const terrain::PalletPose& pallet,
              Eigen::Ref<Eigen::VectorXd> x) const;
 
+  // The cost above which the network's training data were filtered out (its fit report's
+  // cost_threshold: where the tail of the outcomes' costs starts); infinity when unknown. A plan
+  // projected from the guess that costs more is an outlier: SolverOptions::refine_above_cost.
+  double cost_threshold() const { return cost_threshold_; }
   const std::string& origin() const { return origin_; }
   const Mlp& mlp() const { return mlp_; }
 
@@ -48,6 +54,7 @@ class LearnedInitializer {
   Mlp mlp_;
   const nlp::Formulation* nlp_;
   std::string origin_;
+  double cost_threshold_;
 };
 
 }  // namespace stride::learn

@@ -76,6 +76,21 @@ double projection_cost_weight(terrain::TerrainKind env);
 // README. stride train's projections (gen --mode project, cycle) take it too.
 std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 
+// Whether a learned plan for env continues with the costed solve when its projection costs more
+// than the weights' cost threshold (SolverOptions::refine_above_cost; `--refine-above auto` of
+// stride plan, run and train eval): on the pallets, not on flat ground. Such a projection landed
+// in a costly basin (mostly tasks at the task space's corners: 1.5 m back, 0.7 m aside, yawed 25-30
+// degrees); the exact Hessian's Newton steps from it find a cheaper plan. Measured on held-out
+// tasks (shipped nets, cycle-0 thresholds), outliers without and with: single pallet 2.0 -> 0.5 %
+// (seed 1001, 200 tasks) and 3.5 -> 0.8 % (3003, 1000), double 0 -> 0 % and 2.1 -> 0.1 %, the
+// refined tasks 0.4 s each (median plans unchanged); from the heuristic instead (its costed
+// L-BFGS solve) 15 of the single pallet's 35 outliers of seed 3003 end under the threshold, from
+// the projected plan with L-BFGS 16, with the exact Hessian 25. Flat ground: 5.8 -> 2.2 % (3003),
+// but the refined plan of the corner task -1.30,0.64,-0.45 is the exact optimum the heuristic's
+// solve also finds, and its walk trips RF_KFE's velocity limit at 7.0 s (the projected plan's walks
+// to the goal: WbcScenarioTest.HoldsTheBaseDownWhileAStanceLegIsStretchedPastItsReach).
+bool learned_refines_costly_projections(terrain::TerrainKind env);
+
 // The goal's position along the pallet's x, in the pallet frame.
 double pallet_goal_u(terrain::TerrainKind env);
 

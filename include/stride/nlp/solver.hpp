@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -55,6 +56,13 @@ struct SolverOptions {
   // Stop at the first iterate feasible to constraint_tol, with the costs off: the projection of a
   // good guess (the learned initializer's) onto the constraints. Overrides two_phase.
   bool project_only = false;
+  // With project_only and costs: when the projection ends on a feasible plan that costs more than
+  // this, the costed solve continues from that plan with the exact Hessian (the Newton run of
+  // exact_hessian's route, monotone mu from 3e-2) for the rest of max_iter, and the cheaper
+  // feasible plan of the two is the result. The learned initializer's cost threshold (where the
+  // costs of its training data's tail start, LearnedInitializer::cost_threshold) goes here:
+  // such a projection landed in a costly basin, which the guess could not tell. Infinite: never.
+  double refine_above_cost = std::numeric_limits<double>::infinity();
   // The projection's objective: proximity_weight/2 times the squared distance from the guess in
   // the projection's scaled units (Formulation::scaling, forces in quarter weights, times
   // projection_scale's factors below), so the projection is the nearest
@@ -106,6 +114,7 @@ struct SolveResult {
   double cost = 0.0;
   double max_violation = 0.0;
   double max_force_n = 0.0;    // largest force node magnitude
+  bool refined = false;        // a projection continued with the costs (refine_above_cost)
   Eigen::VectorXd x;           // the last iterate (the solution when converged)
   // Per iteration k = 0..iterations (k = 0: the starting point, after Ipopt's bound push): the
   // largest constraint or bound violation of the iterate and its cost (the problem's costs,
