@@ -160,6 +160,8 @@ int verb_plan(int argc, char** argv) {
   // The learned guess already carries the costs' optimum (it was fitted to costed solutions):
   // projecting it onto the constraints is the plan, unless --refine asks for the costed solve.
   options.project_only = learned && !args.flag_set("refine");
+  const std::string refine_text = args.get("refine-above");
+  refine_above(refine_text, 0.0);  // a bad value is an error whether or not it applies
   const std::string hessian = args.get_choice("hessian", {"auto", "limited-memory", "exact"});
   options.exact_hessian = hessian == "auto" ? spec.costs.any() && !options.project_only &&
                                                   nlp::costed_solve_uses_exact_hessian(spec.env)
@@ -176,7 +178,7 @@ int verb_plan(int argc, char** argv) {
                                             : learn::LearnedInitializer::embedded(problem));
     if (options.project_only && spec.costs.any()) {
       options.refine_above_cost =
-          refine_above(args.get("refine-above"), nlp::learned_refines_costly_projections(env)
+          refine_above(refine_text, nlp::learned_refines_costly_projections(env)
                                                      ? initializer->cost_threshold()
                                                      : std::numeric_limits<double>::infinity());
     }
@@ -233,7 +235,8 @@ int verb_plan(int argc, char** argv) {
         .field("constraints", problem.num_constraints())
         .field("jacobian_nonzeros", problem.jacobian_nonzeros())
         .field("init", init)
-        .field("hessian", options.exact_hessian ? "exact" : "limited-memory")
+        .field("hessian", options.exact_hessian ? "exact" : r.refined ? "limited-memory, then exact" : "limited-memory")
+        .field("refine_above_cost", options.refine_above_cost)  // null: no refinement
         .field("linear_solver", nlp::linear_solver_name(options.linear_solver))
         .field("init_ms", init_ms)
         .field("init_violation", init_violation);

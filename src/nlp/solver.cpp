@@ -92,6 +92,7 @@ class Adapter : public Ipopt::TNLP {
     timed_out_ = false;
     iterations_ = 0;
     iteration_offset_ = 0;
+    keep_start_ = false;
     objective_ = 0.0;
     best_cost_ = std::numeric_limits<double>::infinity();
     trace_violation_.clear();
@@ -99,9 +100,13 @@ class Adapter : public Ipopt::TNLP {
     last_violation_ = last_cost_ = std::numeric_limits<double>::infinity();
   }
   // Phase 1 (feasibility) has no objective; phase 2 counts its iterations after phase 1's.
-  void set_phase(bool with_cost) {
+  // keep_start: the new phase's iteration 0 (its start after Ipopt's bound push) does not replace
+  // the trace's entry of the previous phase's last iterate (a refinement: that iterate was a
+  // feasible plan, and convergence is read from the trace).
+  void set_phase(bool with_cost, bool keep_start = false) {
     with_cost_ = with_cost;
     iteration_offset_ = iterations_;
+    keep_start_ = keep_start && iterations_ > 0;
   }
   // The cheapest point within the tolerance that Ipopt evaluated in the costed phase (trial
   // points included: a feasible point is a valid plan whether or not the line search kept it).
@@ -256,11 +261,14 @@ class Adapter : public Ipopt::TNLP {
     if (iteration_offset_ + iter == 1) t_first_ = t;
     t_last_ = t;
     iterations_ = iteration_offset_ + iter;
-    // Iteration 0 of a later phase is the previous phase's last iterate: overwrite it.
-    trace_violation_.resize(iterations_ + 1, last_violation_);
-    trace_cost_.resize(iterations_ + 1, last_cost_);
-    trace_violation_[iterations_] = last_violation_;
-    trace_cost_[iterations_] = last_cost_;
+    // Iteration 0 of a later phase is the previous phase's last iterate: overwrite it (unless
+    // set_phase said keep_start).
+    if (!(keep_start_ && iter == 0)) {
+      trace_violation_.resize(iterations_ + 1, last_violation_);
+      trace_cost_.resize(iterations_ + 1, last_cost_);
+      trace_violation_[iterations_] = last_violation_;
+      trace_cost_[iterations_] = last_cost_;
+    }
     if (t - t_start_ > time_limit_ns_) {
       timed_out_ = true;
       return false;
@@ -285,6 +293,7 @@ class Adapter : public Ipopt::TNLP {
   double objective_ = 0.0;
   double obj_scaling_ = 1.0;
   bool with_cost_ = true;
+  bool keep_start_ = false;
   Eigen::VectorXd best_x_;
   std::vector<double> g_;
   double best_cost_ = 0.0, tol_ = 1e-4;
@@ -423,7 +432,8 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
   s.adapter->set_projection_scale(scale);
-  if (options.exact_hessian || (options.project_only && std::isfinite(options.refine_above_cost))) {
+  if (options.exact_hessian ||
+      (options.project_only && std::isfinite(options.refine_above_cost) && nlp.spec().costs.any())) {
     s.hessian = std::make_unique<LagrangianHessian>(nlp);
     s.adapter->set_hessian(s.hessian.get());
   }
@@ -549,7 +559,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
     a.x0() = a.x();
     a.set_stop_when_feasible(false);
     a.set_proximity(0.0, 0.0);  // the costs alone, in Formulation::scaling
-    a.set_phase(true);
+    a.set_phase(true, true);
     a.keep_if_best(a.x());
     o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
     o.SetStringValue("mu_strategy", "monotone");
@@ -587,6 +597,8 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   r.trace_cost = a.trace_cost();
   r.cost = s.nlp.cost(r.x.data());
   r.max_violation = s.nlp.max_violation(r.x.data());
+  // (A projection that ends feasible is converged, its refinement's Newton run or a timeout
+  // notwithstanding: the plan is the projected one or a cheaper feasible one; see below.)
   if (project && r.ipopt_status == Ipopt::User_Requested_Stop &&
       r.max_violation <= s.options.constraint_tol) {
     r.status = SolveStatus::kConverged;  // stopped at the first feasible iterate, as asked

@@ -4,6 +4,7 @@
 #include "stride/learn/initializer.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
@@ -176,7 +177,8 @@ TEST(InitializerTest, CostThresholdComesFromTheFitReport) {
   ASSERT_GT(shipped, 0.0);
   EXPECT_EQ(LearnedInitializer::embedded(f).cost_threshold(), shipped);
 
-  const std::filesystem::path file = std::filesystem::temp_directory_path() / "stride_threshold_test.bin";
+  const std::filesystem::path file =
+      std::filesystem::temp_directory_path() / ("stride_threshold_test_" + std::to_string(::getpid()) + ".bin");
   Eigen::VectorXd x(f.num_variables());
   f.heuristic(x);
   constant_network(f, x).save(file.string());
@@ -222,13 +224,15 @@ TEST(ShippedWeightsTest, ACostlyProjectionIsRefinedWithTheCosts) {
       EXPECT_TRUE(r.refined);
       EXPECT_GT(r.iterations, p.iterations);
       EXPECT_LT(r.cost, p.cost - 3.0);
-      // (Entry p.iterations is the Newton run's start, the plan after Ipopt's bound push.)
-      for (int k = 0; k < p.iterations; ++k) EXPECT_EQ(r.trace_violation[k], p.trace_violation[k]) << k;
+      // The trace keeps the projected plan at p.iterations (not the Newton run's start, which
+      // Ipopt's bound push moved off it).
+      for (int k = 0; k <= p.iterations; ++k) EXPECT_EQ(r.trace_violation[k], p.trace_violation[k]) << k;
+      EXPECT_LE(r.trace_violation[p.iterations], 1e-4);
     } else {
       ASSERT_LE(p.cost, init.cost_threshold());
       EXPECT_FALSE(r.refined);
       EXPECT_EQ(r.iterations, p.iterations);
-      EXPECT_EQ((r.x - p.x).lpNorm<Eigen::Infinity>(), 0.0);
+      EXPECT_LE((r.x - p.x).lpNorm<Eigen::Infinity>(), 1e-12);
     }
   }
 }

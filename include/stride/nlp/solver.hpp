@@ -132,7 +132,8 @@ class Solver {
   // Solves from x0 (size nlp.num_variables()) for the formulation's current task.
   const SolveResult& solve(const Eigen::Ref<const Eigen::VectorXd>& x0);
   // Runs one iteration of each kind of Ipopt run solve() makes with these options (the
-  // projection's, the L-BFGS one's, and with exact_hessian and costs the Newton one's), from x0,
+  // projection's, the L-BFGS one's, and with exact_hessian and costs, or a projection's
+  // refine_above_cost, the Newton one's), from x0,
   // so that the KKT matrices' analyses (SparseLdl's, cached per pattern and thread) exist before
   // a solve's first iteration, and Ipopt's algorithm objects for a solve of one kind (a
   // projection, an L-BFGS solve; the exact-Hessian route alternates two kinds, so Ipopt rebuilds
