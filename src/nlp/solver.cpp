@@ -384,7 +384,9 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   // 88.4); 40 tasks each, median / mean cost / over 50: single pallet 6.72 / 7.72 / 0 -> 6.54 /
   // 7.47 / 0, double 9.72 / 28.3 / 4 -> 10.17 / 24.2 / 3 (an L-BFGS costed solve ends on its
   // budget, so single plans move either way), 674 -> 562 ms; flat ground (exact route) 30 tasks
-  // 30.6 -> 30.2 iterations, 142-174 -> 115-141 ms, every plan's cost the same to 1e-3.
+  // 30.6 -> 30.2 iterations, 142-174 -> 115-141 ms, every plan's cost the same to 1e-3. The
+  // refinements' Newton runs on the pallets (refine_above_cost; the 35 + 21 outlier projections of
+  // seed 3003's 1000 tasks each): 25 and 20 plans under the threshold with it, 25 and 19 without.
   o.SetStringValue("fast_step_computation", "yes");
   o.SetStringValue("mu_strategy", "adaptive");
   o.SetStringValue("limited_memory_aug_solver", options.low_rank_extended ? "extended" : "sherman-morrison");
