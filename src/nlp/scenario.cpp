@@ -17,6 +17,10 @@ std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env) {
   return {1.0, 0.3, 2.0, 2.0, 10.0};
 }
 
+double projection_mu(terrain::TerrainKind env) {
+  return env == terrain::TerrainKind::kDoublePallet ? 3e-3 : 1e-3;
+}
+
 namespace {
 
 void check(const char* what, double v, double lo, double hi) {

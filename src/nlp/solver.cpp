@@ -512,7 +512,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // route's plan, where Ipopt converges, is a local optimum (11.63 -> 11.68: another one, or its
   // tolerance), which the tracking test walks.
   o.SetIntegerValue("mumps_permuting_scaling", 0);
-  o.SetNumericValue("mu_init", project ? 1e-3 : 0.1);
+  o.SetNumericValue("mu_init", project ? s.options.projection_mu.value_or(projection_mu(s.nlp.spec().env)) : 0.1);
   o.SetNumericValue("constr_mult_init_max", 0.0);
   for (const char* name : {"bound_push", "bound_frac"}) o.SetNumericValue(name, project ? 1e-6 : 1e-2);
   for (const char* name : {"slack_bound_push", "slack_bound_frac"}) o.SetNumericValue(name, project ? 3e-2 : 1e-2);

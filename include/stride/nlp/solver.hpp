@@ -86,6 +86,9 @@ struct SolverOptions {
   // larger factor makes that category dearer to move. Empty: nlp::projection_scale(env)
   // (scenario.hpp, with the measurements). Costed solves keep Formulation::scaling.
   std::optional<std::array<double, kNumCategories>> projection_scale;
+  // A projection's barrier parameter (fixed, the monotone rule). Empty: nlp::projection_mu(env)
+  // (scenario.hpp, with the measurements).
+  std::optional<double> projection_mu;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
   // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
   // false, Ipopt's default "sherman-morrison" (a factorization of the diagonal part and 2 x
