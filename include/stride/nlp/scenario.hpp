@@ -82,7 +82,8 @@ std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 // in a costly basin (mostly tasks at the task space's corners: 1.5 m back, 0.7 m aside, yawed 25-30
 // degrees); the exact Hessian's Newton steps from it find a cheaper plan. Measured on held-out
 // tasks (shipped nets, cycle-0 thresholds), outliers without and with: single pallet 2.0 -> 0.5 %
-// (seed 1001, 200 tasks) and 3.5 -> 0.8 % (3003, 1000), double 0 -> 0 % and 2.1 -> 0.1 %, the
+// (seed 1001, 200 tasks) and 3.5 -> 0.8 % (3003, 1000), double 0 -> 0 % and 2.1 -> 0.1 % (at
+// mu 1e-3; at its projection_mu 3e-3 1.0 -> 0 % and 2.7 -> 0.1 %), the
 // refined tasks 0.4 s each (median plans unchanged); from the heuristic instead (its costed
 // L-BFGS solve) 15 of the single pallet's 35 outliers of seed 3003 end under the threshold, from
 // the projected plan with L-BFGS 16, with the exact Hessian 25. Flat ground: 5.8 -> 2.2 % (3003),
