@@ -1055,7 +1055,13 @@ int train_eval(int argc, char** argv) {
           .field("failed_fraction", s.failed_fraction)
           .field("plan_ms_median", s.plan_ms_median)
           .field("plan_ms_p90", s.plan_ms_p90)
-          .end_object();
+          .field("plan_ms_p99", s.plan_ms_p99)
+          .field("plan_ms_max", s.plan_ms_max);
+      // Projections: the share refined with the costs past the first feasible plan.
+      if (s.name == "heuristic_project" || (s.name != "heuristic" && lmode == "project")) {
+        w.field("refined_fraction", s.past_feasible_fraction);
+      }
+      w.end_object();
     }
     w.end_array();
     w.field("plot", plotted ? out + "/eval.png" : std::string("")).end_object();

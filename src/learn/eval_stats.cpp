@@ -69,10 +69,18 @@ InitializerStats initializer_stats(const std::string& name, const std::vector<Re
     }
     forces.push_back(r.max_force_n);
     plan.push_back(r.init_ms + r.solve_ms);
+    const std::size_t n = std::min(r.trace_violation.size(), static_cast<std::size_t>(r.iterations) + 1);
+    for (std::size_t k = 0; k < n; ++k) {
+      if (r.trace_violation[k] <= kConvergedViolation) {
+        if (static_cast<int>(k) < r.iterations) s.past_feasible_fraction += 1;
+        break;
+      }
+    }
   }
   const double n = std::max(1, s.tasks);
   for (double& w : s.converged_within) w /= n;
   s.outlier_fraction /= n;
+  s.past_feasible_fraction /= n;
   s.failed_fraction /= n;
   s.median_iters = quantile(s.iterations, 0.5);
   s.p90_iters = quantile(s.iterations, 0.9);
@@ -82,6 +90,8 @@ InitializerStats initializer_stats(const std::string& name, const std::vector<Re
   s.max_force_median_n = quantile(forces, 0.5);
   s.plan_ms_median = quantile(plan, 0.5);
   s.plan_ms_p90 = quantile(plan, 0.9);
+  s.plan_ms_p99 = quantile(plan, 0.99);
+  s.plan_ms_max = plan.empty() ? 0 : *std::max_element(plan.begin(), plan.end());
   return s;
 }
 

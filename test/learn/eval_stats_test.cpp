@@ -71,6 +71,23 @@ TEST(EvalStatsTest, StatsCountOutliersAndFailuresAgainstAllTasks) {
   EXPECT_EQ(s.median_iters, kInf);  // {1, 6, inf, inf}: half never converge
   EXPECT_DOUBLE_EQ(s.cost_quantiles[2], 3);  // converged outcomes 2, 3, 50
   EXPECT_DOUBLE_EQ(s.max_force_n, 150);
+  EXPECT_DOUBLE_EQ(s.plan_ms_max, 500);  // solve_ms 10 times the cost
+  EXPECT_DOUBLE_EQ(s.plan_ms_median, 35);
+}
+
+// A projection stops at its first feasible iterate; one refined with the costs goes on past it.
+TEST(EvalStatsTest, CountsTheRunsThatWentOnPastTheFirstFeasibleIterate) {
+  std::vector<Record> recs = {
+      outcome(2, 0, {1, 1e-5}, {2, 2}),                  // stopped there
+      outcome(12, 0, {1, 1e-5, 1e-6, 1e-6}, {20, 20, 15, 12}),  // went on (3 iterations)
+      outcome(4, 3, {1, 1}, {4, 4}),                     // never feasible
+  };
+  recs[0].iterations = 1;
+  recs[1].iterations = 3;
+  recs[2].iterations = 1;
+  const InitializerStats s = initializer_stats("x", recs, 13.0);
+  EXPECT_DOUBLE_EQ(s.past_feasible_fraction, 1.0 / 3.0);
+  EXPECT_DOUBLE_EQ(s.converged_within[1], 2.0 / 3.0);  // the second at iteration 3, cost 12
 }
 
 }  // namespace
