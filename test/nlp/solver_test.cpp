@@ -115,6 +115,27 @@ TEST(SolverTest, OptionsFileOverridesThePerSolveSettings) {
   EXPECT_GT((x_other - x_plain).lpNorm<Eigen::Infinity>(), 1e-6);
 }
 
+// A projection's barrier parameter is nlp::projection_mu(env) unless the options give one: the
+// same path with the default spelled out, another with another value.
+TEST(SolverTest, ProjectionMuDefaultsToTheEnvironmentsValue) {
+  FlatStart start;
+  SolverOptions options;
+  options.project_only = true;
+  options.max_iter = 3;
+  Solver plain(start.nlp, options);
+  const Eigen::VectorXd x_plain = plain.solve(start.x0).x;
+  options.projection_mu = projection_mu(start.nlp.spec().env);
+  Solver same(start.nlp, options);
+  const Eigen::VectorXd x_same = same.solve(start.x0).x;
+  options.projection_mu = 3e-2;
+  Solver other(start.nlp, options);
+  const Eigen::VectorXd x_other = other.solve(start.x0).x;
+  EXPECT_LE((x_same - x_plain).lpNorm<Eigen::Infinity>(), 1e-12);
+  EXPECT_GT((x_other - x_plain).lpNorm<Eigen::Infinity>(), 1e-6);
+  EXPECT_EQ(projection_mu(terrain::TerrainKind::kDoublePallet), 3e-3);
+  EXPECT_EQ(projection_mu(terrain::TerrainKind::kSinglePallet), 1e-3);
+}
+
 // A projection's scaling per variable category prices a change of that category: scaled up
 // (here the forces, 5 times), the projection of the heuristic guess repairs the dynamics with
 // smaller force changes and larger changes elsewhere. Costed solves do not use it.
