@@ -14,7 +14,7 @@ double projection_cost_weight(terrain::TerrainKind env) {
 
 std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env) {
   if (env == terrain::TerrainKind::kFlat) return {1.0, 1.0, 2.0, 3.0, 10.0};
-  return {1.0, 0.3, 2.0, 2.0, 10.0};
+  return {1.0, 0.3, 3.0, 2.0, 10.0};
 }
 
 double projection_mu(terrain::TerrainKind env) {

@@ -65,7 +65,7 @@ double projection_cost_weight(terrain::TerrainKind env);
 // The variable scaling a projection of a learned guess for env takes (SolverOptions::
 // projection_scale, factors per category on Formulation::scaling: base linear and base angular
 // (node values and rates), feet (footholds and swing apexes), forces, switch times): flat ground
-// 1, 1, 2, 3, 10; the pallets 1, 0.3, 2, 2, 10. With Formulation::scaling alone the guesses'
+// 1, 1, 2, 3, 10; the pallets 1, 0.3, 3, 2, 10. With Formulation::scaling alone the guesses'
 // first Newton steps were cut to 0.2-0.55 of their length by the fraction-to-boundary rule on the
 // kinematic box's rows (the guesses' feet sit at its front and back faces, as the optimal plans'
 // do, and the steps that repaired the dynamics moved them 1-5.6 cm through), and the iterates then
@@ -73,7 +73,12 @@ double projection_cost_weight(terrain::TerrainKind env);
 // converged within 5 iterations: single pallet 0.91 at 1, 1, 2, 3, 10 and 0.94 at 1, 0.3, 2, 2,
 // 10; double pallet 0.67 and 0.90; flat ground 0.99 and 0.94. Dearer forces or base alone (3)
 // took more iterations, cheaper forces (0.3) many more. The 200 held-out tasks of seed 1001:
-// README. stride train's projections (gen --mode project, cycle) take it too.
+// README. The pallets' feet went from 2 to 3 in the twelfth session (with the double pallet's
+// projection_mu 3e-3 and the refinement of costly projections), within 5 iterations at 2, 3 and
+// 4: double pallet seed 1001 93.5, 95.5, 96.0 %, seed 3003 (1000 tasks) 93.5, 94.0, 94.2 %, seed
+// 2002 94.5, 96.0, 96.5 %; single pallet 1001 95.5, 96.0, 96.0 %, 3003 93.6, 93.7, 93.6 %; the
+// outliers after refinement the same (0.1-1 %); 1.5 and the base's angular 0.2 or 0.5, the
+// forces 1.5 or 3: no better. stride train's projections (gen --mode project, cycle) take it too.
 std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 
 // Whether a learned plan for env continues with the costed solve when its projection costs more
