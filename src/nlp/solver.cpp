@@ -536,11 +536,16 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // The Newton phase only from a feasible point with time and iterations left (otherwise the
   // result is phase 1's, and its status says why).
   bool exact_ran = false;
-  if (exact_after_feasible && a.iterations() < s.options.max_iter && !a.timed_out() &&
-      s.nlp.max_violation(a.x().data()) <= s.options.constraint_tol) {
+  const auto feasible_with_budget = [&] {
+    return a.iterations() < s.options.max_iter && !a.timed_out() &&
+           s.nlp.max_violation(a.x().data()) <= s.options.constraint_tol;
+  };
+  // The costs with the exact Hessian from the current (feasible) point, for the rest of max_iter;
+  // the cheaper feasible plan of the two is kept. keep_start: the trace keeps that point's entry.
+  const auto newton_from_here = [&](bool keep_start) {
     exact_ran = true;
     a.x0() = a.x();
-    a.set_phase(true);
+    a.set_phase(true, keep_start);
     a.keep_if_best(a.x());
     o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
     // A fixed barrier schedule from mu 3e-2: measured on 8 flat tasks (stride plan), 27-51
@@ -549,28 +554,20 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
     // the same.
     o.SetStringValue("mu_strategy", "monotone");
     o.SetNumericValue("mu_init", 3e-2);
-    rs = s.optimize(tnlp, project, true);
-    a.keep_if_best(a.x());
-  }
-  // A projection that ended on a costly feasible plan (SolverOptions::refine_above_cost): the
-  // costs from there with the exact Hessian, as the exact route's Newton phase above.
-  if (project && costs && std::isfinite(s.options.refine_above_cost) && a.iterations() < s.options.max_iter &&
-      !a.timed_out() && s.nlp.max_violation(a.x().data()) <= s.options.constraint_tol &&
-      s.nlp.cost(a.x().data()) > s.options.refine_above_cost) {
-    exact_ran = true;
-    a.x0() = a.x();
-    a.set_stop_when_feasible(false);
-    a.set_proximity(0.0, 0.0);  // the costs alone, in Formulation::scaling
-    a.set_phase(true, true);
-    a.keep_if_best(a.x());
-    o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
-    o.SetStringValue("mu_strategy", "monotone");
-    o.SetNumericValue("mu_init", 3e-2);
     for (const char* name : {"bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac"}) {
       o.SetNumericValue(name, 1e-2);
     }
     rs = s.optimize(tnlp, false, true);
     a.keep_if_best(a.x());
+  };
+  if (exact_after_feasible && feasible_with_budget()) newton_from_here(false);
+  // A projection that ended on a costly feasible plan (SolverOptions::refine_above_cost): the
+  // costs from there, the projection's objective and stop rule off.
+  if (project && costs && std::isfinite(s.options.refine_above_cost) && feasible_with_budget() &&
+      s.nlp.cost(a.x().data()) > s.options.refine_above_cost) {
+    a.set_stop_when_feasible(false);
+    a.set_proximity(0.0, 0.0);  // the costs alone, in Formulation::scaling
+    newton_from_here(true);
   }
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
