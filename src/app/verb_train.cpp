@@ -170,7 +170,7 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   if (c.project) {
     const std::array<double, nlp::kNumCategories> scale = projection_scale_for(c);
     h = learn::fnv1a(scale.data(), sizeof scale, h);
-    const double mu = nlp::projection_mu(c.env);  // (since solver settings revision 4)
+    const double mu = nlp::projection_mu(c.env);  // (since solver settings revision 5)
     h = learn::fnv1a(&mu, sizeof mu, h);
   }
   // A projection continued with the costs when its plan costs more (eval's --refine-above).

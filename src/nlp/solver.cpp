@@ -401,6 +401,10 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
       throw std::invalid_argument(what);
     }
   }
+  if (options.projection_mu && !(std::isfinite(*options.projection_mu) && *options.projection_mu > 0.0)) {
+    throw std::invalid_argument("nlp: projection_mu is " + std::to_string(*options.projection_mu) +
+                                "; allowed: a finite number > 0");
+  }
   if (!options.ipopt_options_file.empty()) {
     std::ifstream probe(options.ipopt_options_file);
     if (!probe) {

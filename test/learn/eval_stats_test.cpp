@@ -76,11 +76,13 @@ TEST(EvalStatsTest, StatsCountOutliersAndFailuresAgainstAllTasks) {
 }
 
 // A projection stops at its first feasible iterate; one refined with the costs goes on past it.
+// Traces are padded with NaN to the iteration limit, as gen stores them.
 TEST(EvalStatsTest, CountsTheRunsThatWentOnPastTheFirstFeasibleIterate) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
   std::vector<Record> recs = {
-      outcome(2, 0, {1, 1e-5}, {2, 2}),                  // stopped there
-      outcome(12, 0, {1, 1e-5, 1e-6, 1e-6}, {20, 20, 15, 12}),  // went on (3 iterations)
-      outcome(4, 3, {1, 1}, {4, 4}),                     // never feasible
+      outcome(2, 0, {1, 1e-5, nan, nan, nan}, {2, 2, nan, nan, nan}),  // stopped there
+      outcome(12, 0, {1, 1e-5, 1e-6, 1e-6, nan}, {20, 20, 15, 12, nan}),  // went on (3 iterations)
+      outcome(4, 3, {1, 1, nan, nan, nan}, {4, 4, nan, nan, nan}),  // never feasible
   };
   recs[0].iterations = 1;
   recs[1].iterations = 3;
@@ -88,6 +90,10 @@ TEST(EvalStatsTest, CountsTheRunsThatWentOnPastTheFirstFeasibleIterate) {
   const InitializerStats s = initializer_stats("x", recs, 13.0);
   EXPECT_DOUBLE_EQ(s.past_feasible_fraction, 1.0 / 3.0);
   EXPECT_DOUBLE_EQ(s.converged_within[1], 2.0 / 3.0);  // the second at iteration 3, cost 12
+  // Plan times 20, 120, 40 ms (solve_ms 10 times the cost): p99 between the two largest.
+  EXPECT_DOUBLE_EQ(s.plan_ms_max, 120);
+  EXPECT_GT(s.plan_ms_p99, 40);
+  EXPECT_LT(s.plan_ms_p99, 120);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include "stride/config/board.hpp"
@@ -115,25 +116,35 @@ TEST(SolverTest, OptionsFileOverridesThePerSolveSettings) {
   EXPECT_GT((x_other - x_plain).lpNorm<Eigen::Infinity>(), 1e-6);
 }
 
-// A projection's barrier parameter is nlp::projection_mu(env) unless the options give one: the
-// same path with the default spelled out, another with another value.
+// A projection's barrier parameter is nlp::projection_mu(env) unless the options give one: on the
+// double pallet (3e-3) the default takes the same path as 3e-3 spelled out and another than the
+// other environments' 1e-3; a value that is not a positive number is refused.
 TEST(SolverTest, ProjectionMuDefaultsToTheEnvironmentsValue) {
-  FlatStart start;
+  const auto env = terrain::TerrainKind::kDoublePallet;
+  const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+  const terrain::HeightMap map(env, pallet);
+  Formulation nlp(scenario_spec(env, true), robot(), map);
+  nlp.set_task(scenario_task(env, {-1.0, 0.2, 0.1}, pallet));
+  Eigen::VectorXd x0(nlp.num_variables());
+  nlp.heuristic(x0);
   SolverOptions options;
   options.project_only = true;
   options.max_iter = 3;
-  Solver plain(start.nlp, options);
-  const Eigen::VectorXd x_plain = plain.solve(start.x0).x;
-  options.projection_mu = projection_mu(start.nlp.spec().env);
-  Solver same(start.nlp, options);
-  const Eigen::VectorXd x_same = same.solve(start.x0).x;
-  options.projection_mu = 3e-2;
-  Solver other(start.nlp, options);
-  const Eigen::VectorXd x_other = other.solve(start.x0).x;
-  EXPECT_LE((x_same - x_plain).lpNorm<Eigen::Infinity>(), 1e-12);
-  EXPECT_GT((x_other - x_plain).lpNorm<Eigen::Infinity>(), 1e-6);
-  EXPECT_EQ(projection_mu(terrain::TerrainKind::kDoublePallet), 3e-3);
+  auto project = [&](std::optional<double> mu) {
+    options.projection_mu = mu;
+    Solver solver(nlp, options);
+    return Eigen::VectorXd(solver.solve(x0).x);
+  };
+  const Eigen::VectorXd x_default = project(std::nullopt);
+  EXPECT_EQ(projection_mu(env), 3e-3);
+  EXPECT_LE((project(3e-3) - x_default).lpNorm<Eigen::Infinity>(), 1e-12);
+  EXPECT_GT((project(1e-3) - x_default).lpNorm<Eigen::Infinity>(), 1e-6);
   EXPECT_EQ(projection_mu(terrain::TerrainKind::kSinglePallet), 1e-3);
+  EXPECT_EQ(projection_mu(terrain::TerrainKind::kFlat), 1e-3);
+  for (const double bad : {0.0, -1e-3, std::numeric_limits<double>::quiet_NaN()}) {
+    options.projection_mu = bad;
+    EXPECT_THROW(Solver(nlp, options), std::invalid_argument) << bad;
+  }
 }
 
 // A projection's scaling per variable category prices a change of that category: scaled up

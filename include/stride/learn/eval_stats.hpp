@@ -38,7 +38,8 @@ struct InitializerStats {
   double failed_fraction = 0;       // the not-converged part of it
   double plan_ms_median = 0, plan_ms_p90 = 0, plan_ms_p99 = 0, plan_ms_max = 0;  // inference + the whole solve
   // Tasks whose run went on past its first iterate feasible to 1e-4: for projections, the ones
-  // refined with the costs (SolverOptions::refine_above_cost); a full costed solve always does.
+  // refined with the costs (SolverOptions::refine_above_cost); a full costed solve nearly always
+  // does (it stops at its optimum or its budget, not at the first feasible point).
   double past_feasible_fraction = 0;
   std::vector<double> iterations;   // per task, +inf when never
 };

@@ -97,15 +97,17 @@ std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 // to the goal: WbcScenarioTest.HoldsTheBaseDownWhileAStanceLegIsStretchedPastItsReach).
 bool learned_refines_costly_projections(terrain::TerrainKind env);
 
-// The barrier parameter a projection of a learned guess for env keeps (SolverOptions::
-// projection_mu; Ipopt's mu_init with the monotone rule): 3e-3 on the double pallet, 1e-3
+// The barrier parameter every projection for env keeps (SolverOptions::projection_mu; Ipopt's
+// mu_init with the monotone rule; the learned guesses' projections, train eval's
+// heuristic_project and train gen --mode project alike): 3e-3 on the double pallet, 1e-3
 // elsewhere. A larger one keeps the iterates further inside the inequalities, which the guesses'
 // first steps (cut short by the fraction-to-boundary rule where the guess violates the kinematic
 // box) need, but the first feasible plan costs a little more. Measured with the shipped nets
 // (cycle-0 thresholds), converged within 5 iterations at 1e-3 and 3e-3, and outliers before the
-// refinement (learned_refines_costly_projections) and after it: double pallet, seed 3003's 1000
-// tasks 91.3 -> 93.5 %, 2.1 -> 2.7 %, 0.1 -> 0.4 %; seed 1001's 200 91.0 -> 93.5 %, 0 -> 1.0 %,
-// 0 -> 0 %; seed 2002's 200 94.0 -> 94.5 %, 0.5 -> 1.0 %, 0 -> 0 %; the plans cost 5-7 % more
+// refinement (learned_refines_costly_projections) and after it (stride train eval): double
+// pallet, seed 3003's 1000 tasks 91.3 -> 93.5 %, 2.1 -> 2.7 %, 0.1 -> 0.1 %; seed 1001's 200
+// 91.0 -> 93.5 %, 0 -> 1.0 %, 0 -> 0 %; seed 2002's 200 (a harness of the same settings) 94.0 ->
+// 94.5 %, 0.5 -> 1.0 %, 0 -> 0 %; the plans cost 5-7 % more
 // (seed 3003's median 8.62 -> 9.24, p90 14.3 -> 15.3). The single pallet (seed 3003)
 // at 1e-3, 1.5e-3, 2e-3, 3e-3: 93.6, 93.1, 92.9, 91.5 % within 5, 3.5, 4.1, 4.7, 6.5 % outliers;
 // flat ground 89.8, 90.7, 91.3, 88.8 %, 5.8, 6.2, 6.4, 6.6 % (no refinement there), so both keep

@@ -28,7 +28,9 @@ SolveStatus map_ipopt_status(int ipopt_status);
 // same plans, lower costs where a foot starts near an edge).
 // 3: the KKT systems solved by SparseLdl instead of MUMPS, with the constraints' block always
 // regularized. 4: Ipopt's search directions without iterative refinement (fast_step_computation).
-inline constexpr int kSolverSettingsRevision = 4;
+// 5: projections at nlp::projection_mu (3e-3 on the double pallet) and the pallets' feet priced
+// at 3 in a projection's scaling.
+inline constexpr int kSolverSettingsRevision = 5;
 
 // How Ipopt factorizes its KKT systems: SparseLdl (sparse_ldl.hpp: a supernodal LDL^T without
 // pivoting, behind Ipopt's MA27 interface) or Debian's MUMPS 5.5 (sequential). Measured (README,
