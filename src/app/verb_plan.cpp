@@ -4,7 +4,6 @@
 #include <sys/stat.h>
 
 #include <algorithm>
-#include <limits>
 #include <optional>
 #include <cmath>
 #include <cstdio>
@@ -177,10 +176,7 @@ int verb_plan(int argc, char** argv) {
     initializer.emplace(args.has("weights") ? learn::LearnedInitializer::from_file(args.get("weights"), problem)
                                             : learn::LearnedInitializer::embedded(problem));
     if (options.project_only && spec.costs.any()) {
-      options.refine_above_cost =
-          refine_above(refine_text, nlp::learned_refines_costly_projections(env)
-                                                     ? initializer->cost_threshold()
-                                                     : std::numeric_limits<double>::infinity());
+      options.refine_above_cost = refine_above(refine_text, initializer->refine_above_cost());
     }
   }
   nlp::Solver solver(problem, options);

@@ -327,10 +327,8 @@ int run(const Args& args) {
       options.project_only = true;
       options.projection_cost_weight = nlp::projection_cost_weight(problem.spec().env);
       // A projected plan costlier than the weights' threshold continues with the costs where
-      // stride plan's --refine-above auto does so (nlp::learned_refines_costly_projections).
-      if (nlp::learned_refines_costly_projections(problem.spec().env)) {
-        options.refine_above_cost = initializer.cost_threshold();
-      }
+      // stride plan's --refine-above auto does so.
+      options.refine_above_cost = initializer.refine_above_cost();
     } else {
       problem.heuristic(x0);
     }

@@ -562,19 +562,6 @@ double run_fit(const FitConfig& c) {
   return threshold;
 }
 
-// A number fit recorded next to a weights file (cost_threshold, data_seed, ...), if any.
-std::optional<double> read_report(const std::string& weights_path, const std::string& wanted) {
-  std::ifstream in(weights_path + ".txt");
-  std::string key;
-  double value = 0;
-  std::string line;
-  while (std::getline(in, line)) {
-    std::istringstream ls(line);
-    if (ls >> key >> value && key == wanted) return value;
-  }
-  return std::nullopt;
-}
-
 terrain::PalletPose parse_pallet(const Args& args) {
   const std::string text = args.get("pallet");
   terrain::PalletPose p{};
@@ -825,7 +812,7 @@ int train_cycle(int argc, char** argv) {
     if (file_exists(weights)) {
       std::fprintf(stderr, "== %s exists: fit skipped\n", weights.c_str());
       if (l == 0 && f.threshold <= 0) {
-        if (const std::optional<double> t0 = read_report(weights, "cost_threshold")) f.threshold = *t0;
+        if (const std::optional<double> t0 = learn::read_fit_report(weights, "cost_threshold")) f.threshold = *t0;
       }
       continue;
     }
@@ -835,7 +822,7 @@ int train_cycle(int argc, char** argv) {
     // One filter for every cycle: the start of the tail of the heuristic's outcomes (cycle 0),
     // unless --threshold fixes it (the paper filters each cycle's data by the same cost).
     if (l > 0 && f.threshold <= 0) {
-      const std::optional<double> t0 = read_report(dir + "/cycle1.bin", "cost_threshold");
+      const std::optional<double> t0 = learn::read_fit_report(dir + "/cycle1.bin", "cost_threshold");
       if (!t0) throw std::runtime_error(dir + "/cycle1.bin.txt: no cost_threshold (refit cycle 0)");
       f.threshold = *t0;
     }
@@ -976,7 +963,7 @@ int train_eval(int argc, char** argv) {
   for (const Entry& e : entries) {
     const std::string path = e.weights == "embedded" ? shipped : e.weights;
     if (path.empty()) continue;
-    const std::optional<double> data_seed = read_report(path, "data_seed");
+    const std::optional<double> data_seed = learn::read_fit_report(path, "data_seed");
     if (data_seed && static_cast<long>(*data_seed) == seed) {
       throw UsageError("--seed " + std::to_string(seed) + " is the seed " + path +
                        " was trained on: held-out tasks need another seed");
@@ -986,9 +973,9 @@ int train_eval(int argc, char** argv) {
   if (args.has("threshold")) {
     threshold = args.get_double("threshold", 1e-12, 1e30);
   } else {
-    std::optional<double> t = read_report(shipped, "cost_threshold");
+    std::optional<double> t = learn::read_fit_report(shipped, "cost_threshold");
     for (size_t i = entries.size(); !t && i-- > 0;) {
-      if (!entries[i].weights.empty() && entries[i].weights != "embedded") t = read_report(entries[i].weights, "cost_threshold");
+      if (!entries[i].weights.empty() && entries[i].weights != "embedded") t = learn::read_fit_report(entries[i].weights, "cost_threshold");
     }
     if (!t) throw UsageError("no cost threshold: give --threshold (no " + shipped + ".txt)");
     threshold = *t;
@@ -1011,9 +998,7 @@ int train_eval(int argc, char** argv) {
     g.projection_cost = args.has("projection-cost") ? args.get_double("projection-cost", 0.0, 1e6)
                                                     : nlp::projection_cost_weight(env);
     if (g.project && !e.weights.empty()) {
-      g.refine_above_cost = refine_above(args.get("refine-above"), nlp::learned_refines_costly_projections(env)
-                                                                       ? load_initializer(e.weights, p.nlp).cost_threshold()
-                                                                       : std::numeric_limits<double>::infinity());
+      g.refine_above_cost = refine_above(args.get("refine-above"), load_initializer(e.weights, p.nlp).refine_above_cost());
     }
     g.out = out + "/" + e.name;
     g.label = env_name + " eval " + e.name;

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "stride/learn/embedded_weights.hpp"
+#include "stride/nlp/scenario.hpp"
 
 namespace stride::learn {
 
@@ -63,20 +64,24 @@ LearnedInitializer LearnedInitializer::embedded(const nlp::Formulation& nlp) {
 }
 
 LearnedInitializer LearnedInitializer::from_file(const std::string& path, const nlp::Formulation& nlp) {
-  // The fit report next to the weights (stride train fit writes FILE.txt): "cost_threshold C".
-  double threshold = 0.0;
-  std::ifstream report(path + ".txt");
+  return LearnedInitializer(Mlp::load(path), nlp, path, read_fit_report(path, "cost_threshold").value_or(0.0));
+}
+
+double LearnedInitializer::refine_above_cost() const {
+  return nlp::learned_refines_costly_projections(nlp_->spec().env) ? cost_threshold_
+                                                                    : std::numeric_limits<double>::infinity();
+}
+
+std::optional<double> read_fit_report(const std::string& weights_path, const std::string& key) {
+  std::ifstream report(weights_path + ".txt");
   std::string line;
   while (std::getline(report, line)) {
     std::istringstream words(line);
-    std::string key;
+    std::string k;
     double value = 0.0;
-    if (words >> key >> value && key == "cost_threshold") {
-      threshold = value;
-      break;
-    }
+    if (words >> k >> value && k == key) return value;
   }
-  return LearnedInitializer(Mlp::load(path), nlp, path, threshold);
+  return std::nullopt;
 }
 
 void LearnedInitializer::guess(const Eigen::Vector3d& task, const terrain::PalletPose& pallet,

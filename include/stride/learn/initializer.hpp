@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <limits>
+#include <optional>
 #include <string>
 
 #include "stride/learn/mlp.hpp"
@@ -25,6 +26,10 @@ inline constexpr terrain::PalletPose kCanonicalPallet{0.0, 0.0, 0.0};
 
 // "<gait>_<terrain>": trot_flat, walk_single_pallet, walk_double_pallet.
 std::string weights_name(const nlp::ProblemSpec& spec);
+
+// A number the fit report next to a weights file records ("KEY VALUE" lines of WEIGHTS.txt, which
+// stride train fit writes: cost_threshold, data_seed, ...); empty when there is no such file or key.
+std::optional<double> read_fit_report(const std::string& weights_path, const std::string& key);
 
 class LearnedInitializer {
  public:
@@ -47,6 +52,10 @@ class LearnedInitializer {
   // cost_threshold: where the tail of the outcomes' costs starts); infinity when unknown. A plan
   // projected from the guess that costs more is an outlier: SolverOptions::refine_above_cost.
   double cost_threshold() const { return cost_threshold_; }
+  // SolverOptions::refine_above_cost for this initializer's projections as stride plan, run and
+  // train eval take it by default: cost_threshold() where nlp::learned_refines_costly_projections
+  // says so for the problem's environment, else infinity (never).
+  double refine_above_cost() const;
   const std::string& origin() const { return origin_; }
   const Mlp& mlp() const { return mlp_; }
 
