@@ -4,9 +4,15 @@
 
 #include <IpIpoptApplication.hpp>
 #include <IpTNLP.hpp>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <limits>
 #include <optional>
@@ -16,6 +22,45 @@
 #include "stride/nlp/lagrangian_hessian.hpp"
 #include "stride/nlp/scenario.hpp"
 #include "ma27_shim.hpp"
+
+// Ipopt 3.11 times each step of its algorithm (TimedTask: CpuTime and SysTime at every start and
+// end) with getrusage(), and unlike 3.14 (timing_statistics no) it cannot be told not to: 27400
+// calls in an 88-iteration pallet solve, 310 an iteration. On this VM a call is a system call of
+// 1.3 us, 0.4 ms of a 5 ms iteration. While a Solver runs Ipopt with the timing statistics unprinted
+// (print level below 5), getrusage(RUSAGE_SELF) on that thread answers zeros without the system
+// call; Ipopt's only other use of them, max_cpu_time, is set out of reach (the time limit is the
+// adapter's wall clock). Every other call, and every call on other threads, goes to the kernel.
+// A getrusage defined in the executable takes precedence over libc's for the shared libraries
+// (Ipopt's references resolve to it), as alloc_hooks.cpp's malloc does.
+namespace stride::nlp {
+namespace {
+thread_local bool quiet_rusage __attribute__((tls_model("initial-exec"))) = false;
+thread_local std::uint64_t quiet_rusage_calls __attribute__((tls_model("initial-exec"))) = 0;
+
+// Sets quiet_rusage for a scope.
+class QuietRusage {
+ public:
+  explicit QuietRusage(bool on) : before_(quiet_rusage) { quiet_rusage = on; }
+  ~QuietRusage() { quiet_rusage = before_; }
+  QuietRusage(const QuietRusage&) = delete;
+  QuietRusage& operator=(const QuietRusage&) = delete;
+
+ private:
+  bool before_;
+};
+}  // namespace
+
+std::uint64_t quiet_getrusage_calls() { return quiet_rusage_calls; }
+}  // namespace stride::nlp
+
+extern "C" int getrusage(int who, struct rusage* usage) noexcept {
+  if (stride::nlp::quiet_rusage && who == RUSAGE_SELF && usage != nullptr) {
+    ++stride::nlp::quiet_rusage_calls;
+    std::memset(usage, 0, sizeof *usage);
+    return 0;
+  }
+  return static_cast<int>(syscall(SYS_getrusage, who, usage));
+}
 
 namespace stride::nlp {
 
@@ -335,6 +380,7 @@ struct Solver::Impl {
     o.SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");
     built_for = kind;
     set_sparse_ldl_ordering(exact ? SparseLdl::Ordering::kNestedDissection : SparseLdl::Ordering::kAmd);
+    const QuietRusage quiet(options.print_level < 5);  // (at 5 and above Ipopt prints its timing)
     return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
   }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}

@@ -13,6 +13,8 @@
 #include <optional>
 #include <random>
 
+#include <sys/resource.h>
+
 #include "stride/config/board.hpp"
 #include "stride/nlp/scenario.hpp"
 
@@ -246,6 +248,37 @@ TEST(SolverTest, ReSolvingEqualsAFreshSolve) {
     EXPECT_EQ(again.status, first.status) << project;
     EXPECT_LE((again.x - first.x).lpNorm<Eigen::Infinity>(), 1e-9) << project;
   }
+}
+
+// Ipopt's step timing (getrusage, hundreds of calls an iteration) is answered without the system
+// call inside a solve, and only there: outside, getrusage is the kernel's.
+TEST(SolverTest, IpoptsStepTimingSkipsTheSystemCallOnlyInsideASolve) {
+  const auto cpu_seconds = [] {
+    rusage u{};
+    EXPECT_EQ(getrusage(RUSAGE_SELF, &u), 0);
+    return static_cast<double>(u.ru_utime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec);
+  };
+  FlatStart s;
+  const double before = cpu_seconds();
+  const std::uint64_t calls_before = quiet_getrusage_calls();
+  SolverOptions options;
+  options.max_iter = 10;
+  Solver solver(s.nlp, options);
+  const SolveResult& r = solver.solve(s.x0);
+  ASSERT_GT(r.iterations, 2);
+  // Ipopt timed its steps, and every one of those calls skipped the kernel.
+  EXPECT_GT(quiet_getrusage_calls() - calls_before, 50u * static_cast<std::uint64_t>(r.iterations));
+  // Outside the solve the figures are real: the solve's CPU time shows, and no call is skipped.
+  const std::uint64_t calls_after = quiet_getrusage_calls();
+  const double after = cpu_seconds();
+  EXPECT_GT(after, 0.0);
+  EXPECT_GT(after, before);
+  EXPECT_EQ(quiet_getrusage_calls(), calls_after);
+  // RUSAGE_CHILDREN and RUSAGE_THREAD are never touched either.
+  rusage u{};
+  EXPECT_EQ(getrusage(RUSAGE_THREAD, &u), 0);
+  EXPECT_GT(u.ru_utime.tv_sec * 1000000L + u.ru_utime.tv_usec, 0);
+  EXPECT_EQ(quiet_getrusage_calls(), calls_after);
 }
 
 // The time limit is per solve: a re-used Solver whose solves together take longer than the limit

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -20,6 +21,9 @@ enum class SolveStatus { kConverged, kMaxIter, kInfeasible, kError };
 const char* status_name(SolveStatus status);
 // Every Ipopt ApplicationReturnStatus (by its integer value) to one of the four.
 SolveStatus map_ipopt_status(int ipopt_status);
+// How many getrusage() calls this thread's Solvers' Ipopt runs made that were answered without
+// the system call (zeros: Ipopt's step timing, unprinted below print level 5; solver.cpp).
+std::uint64_t quiet_getrusage_calls();
 
 // Raised whenever a change of the solver's own Ipopt settings, or of how a cost is counted,
 // changes its outcomes; stride train's data hash mixes it, so outcomes made under other settings
