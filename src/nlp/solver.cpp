@@ -26,12 +26,16 @@
 // Ipopt 3.11 times each step of its algorithm (TimedTask: CpuTime and SysTime at every start and
 // end) with getrusage(), and unlike 3.14 (timing_statistics no) it cannot be told not to: 27400
 // calls in an 88-iteration pallet solve, 310 an iteration. On this VM a call is a system call of
-// 1.3 us, 0.4 ms of a 5 ms iteration. While a Solver runs Ipopt with the timing statistics unprinted
-// (print level below 5), getrusage(RUSAGE_SELF) on that thread answers zeros without the system
-// call; Ipopt's only other use of them, max_cpu_time, is set out of reach (the time limit is the
-// adapter's wall clock). Every other call, and every call on other threads, goes to the kernel.
+// 1.3 us. While a Solver runs Ipopt where nothing reads CPU time (Impl::quiet_timing: no output
+// at print level 3 or above, which prints the run's CPU totals, no timing statistics, no output
+// file that would hold them, and max_cpu_time out of reach; Ipopt's only other use of CpuTime is
+// that limit's check, and the time limit is the adapter's wall clock), getrusage(RUSAGE_SELF) on
+// that thread answers zeros without the system call, for whoever calls it on that thread inside
+// the solve. Every other call (other threads, other times, other `who`) goes to the kernel.
 // A getrusage defined in the executable takes precedence over libc's for the shared libraries
-// (Ipopt's references resolve to it), as alloc_hooks.cpp's malloc does.
+// (Ipopt's references resolve to it), as alloc_hooks.cpp's malloc does. The raw system call fills
+// glibc's struct rusage only where the two layouts agree (64-bit long and time_t: x86-64).
+static_assert(sizeof(long) == 8 && sizeof(time_t) == 8, "getrusage: the kernel's struct rusage is glibc's only on LP64");
 namespace stride::nlp {
 namespace {
 thread_local bool quiet_rusage __attribute__((tls_model("initial-exec"))) = false;
@@ -370,6 +374,7 @@ struct Solver::Impl {
   // The same for a change of Hessian (exact_hessian: L-BFGS for feasibility, then exact). The
   // key leaves out the mu strategy: for a given Solver (fixed options) each key has one.
   std::optional<std::pair<bool, bool>> built_for;  // (projection, exact Hessian); empty: nothing built
+  bool quiet_timing = false;  // nothing reads Ipopt's CPU times (the getrusage above); set after Initialize
   Ipopt::ApplicationReturnStatus optimize(Ipopt::SmartPtr<Ipopt::TNLP>& tnlp, bool projection,
                                           bool exact = false) {
     const std::pair<bool, bool> kind{projection, exact};
@@ -380,7 +385,7 @@ struct Solver::Impl {
     o.SetStringValue("hessian_approximation", exact ? "exact" : "limited-memory");
     built_for = kind;
     set_sparse_ldl_ordering(exact ? SparseLdl::Ordering::kNestedDissection : SparseLdl::Ordering::kAmd);
-    const QuietRusage quiet(options.print_level < 5);  // (at 5 and above Ipopt prints its timing)
+    const QuietRusage quiet(quiet_timing);
     return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
   }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
@@ -465,6 +470,20 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
                              (options.ipopt_options_file.empty()
                                   ? std::string()
                                   : " (check the options file " + options.ipopt_options_file + ")"));
+  }
+  // Whether anything reads Ipopt's CPU times, from the settings in force (an options file may have
+  // changed them): the console from print level 3 (J_SUMMARY: the run's CPU totals), the timing
+  // statistics, an output file at file level 3 or above, or a reachable max_cpu_time.
+  {
+    Ipopt::Index level = 0, file_level = 0;
+    std::string statistics, file;
+    Ipopt::Number cpu_limit = 0.0;
+    o.GetIntegerValue("print_level", level, "");
+    o.GetStringValue("print_timing_statistics", statistics, "");
+    o.GetStringValue("output_file", file, "");
+    o.GetIntegerValue("file_print_level", file_level, "");
+    o.GetNumericValue("max_cpu_time", cpu_limit, "");
+    s.quiet_timing = level < 3 && statistics == "no" && (file.empty() || file_level < 3) && cpu_limit >= 999999.0;
   }
   // The Hessian is stride's to choose per Ipopt run (exact_hessian: L-BFGS for the feasibility
   // phase, then the exact one; the Lagrangian's Hessian is only built for it), so an options

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include <limits>
 #include <optional>
 #include <random>
+#include <thread>
 
 #include <sys/resource.h>
 
@@ -251,34 +253,61 @@ TEST(SolverTest, ReSolvingEqualsAFreshSolve) {
 }
 
 // Ipopt's step timing (getrusage, hundreds of calls an iteration) is answered without the system
-// call inside a solve, and only there: outside, getrusage is the kernel's.
-TEST(SolverTest, IpoptsStepTimingSkipsTheSystemCallOnlyInsideASolve) {
-  const auto cpu_seconds = [] {
+// call inside a solve, on the solving thread only, and only where nothing reads Ipopt's CPU times:
+// outside a solve, on another thread meanwhile, and when an options file asks for the timing
+// statistics or sets a reachable max_cpu_time, getrusage is the kernel's.
+TEST(SolverTest, IpoptsStepTimingSkipsTheSystemCallOnlyWhereNothingReadsIt) {
+  const auto cpu_us = [](int who) {
     rusage u{};
-    EXPECT_EQ(getrusage(RUSAGE_SELF, &u), 0);
-    return static_cast<double>(u.ru_utime.tv_sec) + 1e-6 * static_cast<double>(u.ru_utime.tv_usec);
+    EXPECT_EQ(getrusage(who, &u), 0);
+    return u.ru_utime.tv_sec * 1000000L + u.ru_utime.tv_usec;
   };
   FlatStart s;
-  const double before = cpu_seconds();
+  const long before = cpu_us(RUSAGE_SELF);
   const std::uint64_t calls_before = quiet_getrusage_calls();
   SolverOptions options;
   options.max_iter = 10;
-  Solver solver(s.nlp, options);
-  const SolveResult& r = solver.solve(s.x0);
-  ASSERT_GT(r.iterations, 2);
-  // Ipopt timed its steps, and every one of those calls skipped the kernel.
-  EXPECT_GT(quiet_getrusage_calls() - calls_before, 50u * static_cast<std::uint64_t>(r.iterations));
+  // Another thread asks meanwhile: real figures, and none of its calls are skipped.
+  std::atomic<bool> solving{true};
+  long other_self = 0;
+  std::uint64_t other_skipped = 1;
+  std::thread other([&] {
+    do {
+      other_self = cpu_us(RUSAGE_SELF);
+    } while (solving.load());
+    other_skipped = quiet_getrusage_calls();
+  });
+  int iterations = 0;
+  {
+    Solver solver(s.nlp, options);
+    iterations = solver.solve(s.x0).iterations;
+  }
+  solving = false;
+  other.join();
+  ASSERT_GT(iterations, 2);
+  // Ipopt timed its steps, and those calls skipped the kernel.
+  EXPECT_GT(quiet_getrusage_calls() - calls_before, 50u * static_cast<std::uint64_t>(iterations));
+  EXPECT_EQ(other_skipped, 0u);
+  EXPECT_GT(other_self, 0);
   // Outside the solve the figures are real: the solve's CPU time shows, and no call is skipped.
   const std::uint64_t calls_after = quiet_getrusage_calls();
-  const double after = cpu_seconds();
-  EXPECT_GT(after, 0.0);
-  EXPECT_GT(after, before);
+  EXPECT_GT(cpu_us(RUSAGE_SELF), before);
+  EXPECT_GT(cpu_us(RUSAGE_THREAD), 0);
   EXPECT_EQ(quiet_getrusage_calls(), calls_after);
-  // RUSAGE_CHILDREN and RUSAGE_THREAD are never touched either.
-  rusage u{};
-  EXPECT_EQ(getrusage(RUSAGE_THREAD, &u), 0);
-  EXPECT_GT(u.ru_utime.tv_sec * 1000000L + u.ru_utime.tv_usec, 0);
-  EXPECT_EQ(quiet_getrusage_calls(), calls_after);
+  // An options file that makes Ipopt read its CPU times (the statistics, printed nowhere at print
+  // level 0 but collected; a CPU-time limit) keeps every call the kernel's.
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "stride_rusage_test";
+  std::filesystem::create_directories(dir);
+  for (const char* line : {"print_timing_statistics yes\n", "max_cpu_time 100\n"}) {
+    const std::filesystem::path file = dir / "timing.opt";
+    std::ofstream(file) << line;
+    options.ipopt_options_file = file.string();
+    Solver timed(s.nlp, options);
+    const std::uint64_t calls = quiet_getrusage_calls();
+    EXPECT_GT(timed.solve(s.x0).iterations, 2) << line;
+    EXPECT_EQ(quiet_getrusage_calls(), calls) << line;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 // The time limit is per solve: a re-used Solver whose solves together take longer than the limit
