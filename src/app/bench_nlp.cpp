@@ -2,8 +2,11 @@
 // phases and feet fixed), terrain (flat trot; pallet walk on the single pallet) and with or
 // without costs: the first-iteration and mean per-iteration time over 100 Ipopt iterations
 // (tolerances set unreachable so that all 100 run), the same again with the same Solver (a
-// re-solve, as onboard), then a whole solve from the heuristic with the normal tolerances. Then
-// the convergence rate over sampled flat-ground tasks. Reports only.
+// re-solve, as onboard), then a whole solve from the heuristic with the normal tolerances, repeated
+// (--repeats, the same prepared Solver: the same iterations each time) and reported by its median
+// and range, since this VM's speed flips between two levels from one second to the next. Then the
+// convergence rate over sampled flat-ground tasks. Reports only.
+#include <algorithm>
 #include <cstdio>
 #include <random>
 #include <string>
@@ -23,7 +26,8 @@ struct Row {
   std::string variant, env;
   bool costs = false;
   int variables = 0, timed_iterations = 0, iterations = 0;
-  double first_iter_ms = 0, mean_iter_ms = 0, solve_ms = 0;
+  double first_iter_ms = 0, mean_iter_ms = 0;
+  double solve_ms = 0, solve_min_ms = 0, solve_max_ms = 0;  // the whole solve: median, range of the repeats
   double resolve_first_iter_ms = 0, resolve_mean_iter_ms = 0;  // the same Solver again
   double prepare_ms = 0, whole_prepare_ms = 0;                  // Solver::prepare before them
   std::string status;
@@ -46,6 +50,7 @@ int bench_nlp(const Args& args) {
   const config::Board board = config::load_board(resolve_data_path(board_dir));
   const nlp::RobotParams robot = nlp::robot_params_from_board(board);
   const int tasks = args.has("tasks") ? static_cast<int>(args.get_int("tasks", 0, 10000)) : 50;
+  const int repeats = args.has("repeats") ? static_cast<int>(args.get_int("repeats", 1, 1000)) : 5;
   const bool json = args.flag_set("json");
   const std::string low_rank = args.get_choice("low-rank", {"extended", "sherman-morrison"});
   const bool extended = low_rank == "extended";
@@ -110,10 +115,23 @@ int bench_nlp(const Args& args) {
         whole.ipopt_options_file = options_file;
         nlp::Solver solver(problem, whole);
         row.whole_prepare_ms = solver.prepare(x0);
-        const nlp::SolveResult& s = solver.solve(x0);
-        row.iterations = s.iterations;
-        row.solve_ms = s.solve_ms;
-        row.status = nlp::status_name(s.status);
+        std::vector<double> solve_ms;
+        for (int k = 0; k < repeats; ++k) {
+          const nlp::SolveResult& s = solver.solve(x0);
+          if (k == 0) {
+            row.iterations = s.iterations;
+            row.status = nlp::status_name(s.status);
+          } else if (s.iterations != row.iterations) {
+            std::fprintf(stderr, "stride bench nlp: %s %s: a repeated solve took %d iterations, the first %d\n",
+                         row.variant.c_str(), row.env.c_str(), s.iterations, row.iterations);
+          }
+          solve_ms.push_back(s.solve_ms);
+        }
+        std::sort(solve_ms.begin(), solve_ms.end());
+        const std::size_t n = solve_ms.size();
+        row.solve_ms = n % 2 ? solve_ms[n / 2] : 0.5 * (solve_ms[n / 2 - 1] + solve_ms[n / 2]);
+        row.solve_min_ms = solve_ms.front();
+        row.solve_max_ms = solve_ms.back();
         rows.push_back(row);
       }
     }
@@ -170,6 +188,9 @@ int bench_nlp(const Args& args) {
           .field("timed_iterations", r.timed_iterations)
           .field("iterations", r.iterations)
           .field("solve_ms", r.solve_ms)
+          .field("solve_min_ms", r.solve_min_ms)
+          .field("solve_max_ms", r.solve_max_ms)
+          .field("solve_repeats", repeats)
           .field("solve_prepare_ms", r.whole_prepare_ms)
           .field("status", r.status)
           .end_object();
@@ -190,12 +211,12 @@ int bench_nlp(const Args& args) {
   std::printf("stride bench nlp: Table I on this machine (Ipopt 3.11.9, KKT systems by %s; Hessian %s: L-BFGS with "
               "the %s KKT solve, or exact (analytic, the switch times' rows too), "
               "after an L-BFGS feasibility phase in the whole solve); per-iteration ms over 100 "
-              "iterations; solve from the heuristic; each solver prepared first (prep: Solver::prepare, "
-              "Ipopt's objects and the KKT analyses)\n",
-              linear == "ldl" ? "stride's LDL^T" : "MUMPS", hessian.c_str(), low_rank.c_str());
-  std::printf("%-14s %-8s %-6s %5s %-7s | %8s %9s %9s | %9s %9s | %6s %9s %-10s | paper first/mean\n",
+              "iterations; solve from the heuristic (median of %d, and their range); each solver prepared first "
+              "(prep: Solver::prepare, Ipopt's objects and the KKT analyses)\n",
+              linear == "ldl" ? "stride's LDL^T" : "MUMPS", hessian.c_str(), low_rank.c_str(), repeats);
+  std::printf("%-14s %-8s %-6s %5s %-7s | %8s %9s %9s | %9s %9s | %6s %9s %13s %-10s | paper first/mean\n",
               "variant", "env", "costs", "vars", "hessian", "prep ms", "first ms", "mean ms", "re first", "re mean",
-              "iters", "solve ms", "status");
+              "iters", "solve ms", "range", "status");
   for (const Row& r : rows) {
     double pf = 0, pm = 0;
     for (const PaperRow& p : kPaper) {
@@ -204,11 +225,13 @@ int bench_nlp(const Args& args) {
         pm = r.env == "flat" ? p.flat_mean : p.pallet_mean;
       }
     }
-    std::printf("%-14s %-8s %-6s %5d %-7s | %8.1f %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %-10s | %s\n",
+    char range[32];
+    std::snprintf(range, sizeof range, "%.0f-%.0f", r.solve_min_ms, r.solve_max_ms);
+    std::printf("%-14s %-8s %-6s %5d %-7s | %8.1f %9.2f %9.2f | %9.2f %9.2f | %6d %9.1f %13s %-10s | %s\n",
                 r.variant.c_str(), r.env.c_str(), r.costs ? "yes" : "no", r.variables,
                 r.exact ? "exact" : "L-BFGS", r.prepare_ms,
                 r.first_iter_ms, r.mean_iter_ms, r.resolve_first_iter_ms, r.resolve_mean_iter_ms,
-                r.iterations, r.solve_ms, r.status.c_str(),
+                r.iterations, r.solve_ms, range, r.status.c_str(),
                 r.costs ? (std::to_string(int(pf)) + " / " + std::to_string(int(pm))).c_str() : "");
   }
   for (int c = 0; c < 2 && tasks > 0; ++c) {

@@ -345,6 +345,7 @@ int verb_bench(int argc, char** argv) {
       .option("board", "DIR", "board directory", "boards/anymal_c")
       .option("samples", "N", "timed calls per figure (model, wbc)", "20000")
       .option("tasks", "N", "nlp: sampled flat-ground tasks for the convergence rate", "50")
+      .option("repeats", "N", "nlp: whole solves from the heuristic per row (the median and range are printed)", "5")
       .option("low-rank", "SOLVER", "nlp: Ipopt's L-BFGS KKT solve, extended or sherman-morrison", "extended")
       .option("linear-solver", "SOLVER", "nlp: how Ipopt factorizes its KKT systems, ldl or mumps", "ldl")
       .option("hessian", "KIND", "nlp: auto (as stride plan: exact for the costed rows on flat ground), limited-memory (L-BFGS) or exact (analytic, the switch times' rows and columns too)", "auto")
