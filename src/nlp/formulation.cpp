@@ -50,6 +50,9 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
 struct Lin3 {
   Eigen::Vector3d v = Eigen::Vector3d::Zero();
   int n = 0;
+  // Only v is wanted (constraint values without the Jacobian): the trajectory queries skip the
+  // terms. Kept by clear().
+  bool values_only = false;
   std::array<int, kMaxTerms> col{};
   std::array<Eigen::Vector3d, kMaxTerms> d{};
   std::array<Eigen::Vector3d, kMaxTerms> keep{};
@@ -358,6 +361,7 @@ struct Formulation::Impl {
     Eigen::Matrix<double, 3, 4> nodes;
     nodes << value(a), rate(a), value(b), rate(b);
     out.v += nodes * bs.value;
+    if (out.values_only) return;
     const int ids[4] = {a, a, b, b};
     const int offs[4] = {0, 3, 0, 3};
     // With constant end times tau and h are the same for every x, so the basis (and its zeros,
@@ -433,6 +437,7 @@ struct Formulation::Impl {
     const Phase& ph = phases[f][p];
     if (ph.stance) {
       out.v += value(ph.foot_node);
+      if (out.values_only) return;
       for (int d = 0; d < 3; ++d) out.add(slot(ph.foot_node, d), Eigen::Vector3d::Unit(d));
       return;
     }
@@ -871,6 +876,8 @@ void Formulation::Impl::eval_rows(const double* x, double* g, double* jac) {
   const double mass = robot.mass;
   Lin3 r, rdd, e, ed, edd, p, fq;
   std::array<Lin3, kNumFeet> feet, forces;
+  for (Lin3* q : {&r, &rdd, &e, &ed, &edd, &p, &fq}) q->values_only = !want_jac;
+  for (int f = 0; f < kNumFeet; ++f) feet[f].values_only = forces[f].values_only = !want_jac;
 
   // Single-rigid-body dynamics: m rddot = sum f + m g; I w' + w x I w = sum (p - r) x f. At both
   // ends of every base segment (every node, from the left and from the right): a cubic's
