@@ -52,6 +52,12 @@ class QuietRusage {
  private:
   bool before_;
 };
+
+// A projection that may go on with the costs (SolverOptions::refine_above_cost): the Lagrangian's
+// Hessian is built for it, prepare() runs its Newton iteration, solve() refines costly plans.
+bool refines_projections(const SolverOptions& o, const Formulation& nlp) {
+  return o.project_only && std::isfinite(o.refine_above_cost) && nlp.spec().costs.any();
+}
 }  // namespace
 
 std::uint64_t quiet_getrusage_calls() { return quiet_rusage_calls; }
@@ -503,8 +509,7 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
   s.adapter->set_projection_scale(scale);
-  if (options.exact_hessian ||
-      (options.project_only && std::isfinite(options.refine_above_cost) && nlp.spec().costs.any())) {
+  if (options.exact_hessian || refines_projections(options, nlp)) {
     s.hessian = std::make_unique<LagrangianHessian>(nlp);
     s.adapter->set_hessian(s.hessian.get());
   }
@@ -520,8 +525,8 @@ double Solver::prepare(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   o.max_iter = 1;
   try {
     solve(x0);  // the projection, or the L-BFGS run (the first phase of every costed solve)
-    const bool refines = kept.project_only && std::isfinite(kept.refine_above_cost);
-    if ((kept.exact_hessian || refines) && (!kept.project_only || refines) && impl_->nlp.spec().costs.any()) {
+    const bool costed_newton = kept.exact_hessian && !kept.project_only && impl_->nlp.spec().costs.any();
+    if (costed_newton || refines_projections(kept, impl_->nlp)) {
       o.project_only = false;  // the Newton run alone
       o.exact_hessian = true;
       o.two_phase = false;
@@ -632,7 +637,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   if (exact_after_feasible && feasible_with_budget()) newton_from_here(false);
   // A projection that ended on a costly feasible plan (SolverOptions::refine_above_cost): the
   // costs from there, the projection's objective and stop rule off.
-  if (project && costs && std::isfinite(s.options.refine_above_cost) && feasible_with_budget() &&
+  if (refines_projections(s.options, s.nlp) && feasible_with_budget() &&
       s.nlp.cost(a.x().data()) > s.options.refine_above_cost) {
     a.set_stop_when_feasible(false);
     a.set_proximity(0.0, 0.0);  // the costs alone, in Formulation::scaling
