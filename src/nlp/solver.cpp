@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "stride/core/clock.hpp"
+#include "stride/nlp/feasibility_step.hpp"
 #include "stride/nlp/lagrangian_hessian.hpp"
 #include "stride/nlp/scenario.hpp"
 #include "ma27_shim.hpp"
@@ -128,19 +129,38 @@ namespace {
 class Adapter : public Ipopt::TNLP {
  public:
   Adapter(Formulation& nlp, double tol, int max_iter)
-      : nlp_(nlp), x0_(nlp.num_variables()), x_(nlp.num_variables()),
+      : nlp_(nlp), x0_(nlp.num_variables()), start_(nlp.num_variables()), x_(nlp.num_variables()),
         best_x_(nlp.num_variables()), g_(nlp.num_constraints()), tol_(tol) {
     trace_violation_.reserve(max_iter + 2);
     trace_cost_.reserve(max_iter + 2);
   }
   const std::vector<double>& trace_violation() const { return trace_violation_; }
   const std::vector<double>& trace_cost() const { return trace_cost_; }
-  void set_stop_when_feasible(bool stop) { stop_when_feasible_ = stop; }
+  // Stop at the first iterate that violates the constraints by at most below (the tolerance, or
+  // where a projection's Gauss-Newton steps take over).
+  void set_stop_when_feasible(bool stop, double below) {
+    stop_when_feasible_ = stop;
+    stop_below_ = below;
+  }
   void set_time_limit(double seconds) { time_limit_ns_ = static_cast<std::int64_t>(seconds * 1e9); }
   bool timed_out() const { return timed_out_; }
 
-  Eigen::VectorXd& x0() { return x0_; }
+  Eigen::VectorXd& x0() { return x0_; }        // the projection's anchor (the guess)
+  Eigen::VectorXd& start() { return start_; }  // where the next Ipopt run starts
   const Eigen::VectorXd& x() const { return x_; }
+  const Eigen::VectorXd& x_scale() const { return x_scale_; }
+  double last_violation() const { return last_violation_; }
+  // A step made outside Ipopt (a projection's Gauss-Newton step): the current point and one more
+  // iteration in the trace.
+  void record_step(const Eigen::VectorXd& x) {
+    eval_g(x.size(), x.data(), true, static_cast<Ipopt::Index>(g_.size()), g_.data());
+    x_ = x;
+    const std::int64_t t = core::now_ns();
+    if (++iterations_ == 1) t_first_ = t;
+    t_last_ = t;
+    trace_violation_.push_back(last_violation_);
+    trace_cost_.push_back(last_cost_);
+  }
   void start_clock() {
     t_start_ = core::now_ns();
     t_first_ = t_last_ = t_start_;
@@ -210,7 +230,7 @@ class Adapter : public Ipopt::TNLP {
   void set_obj_scaling(double s) { obj_scaling_ = s; }
   bool get_starting_point(Ipopt::Index n, bool init_x, Ipopt::Number* x, bool, Ipopt::Number*,
                           Ipopt::Number*, Ipopt::Index, bool, Ipopt::Number*) override {
-    if (init_x) std::copy_n(x0_.data(), n, x);
+    if (init_x) std::copy_n(start_.data(), n, x);
     return true;
   }
   bool eval_f(Ipopt::Index n, const Ipopt::Number* x, bool, Ipopt::Number& f) override {
@@ -328,7 +348,7 @@ class Adapter : public Ipopt::TNLP {
       timed_out_ = true;
       return false;
     }
-    return !(stop_when_feasible_ && last_violation_ <= tol_);
+    return !(stop_when_feasible_ && last_violation_ <= stop_below_);
   }
   void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
                          const Ipopt::Number*, const Ipopt::Number*, Ipopt::Index,
@@ -340,7 +360,7 @@ class Adapter : public Ipopt::TNLP {
 
  private:
   Formulation& nlp_;
-  Eigen::VectorXd x0_, x_;
+  Eigen::VectorXd x0_, start_, x_;
   std::int64_t t_start_ = 0, t_first_ = 0, t_last_ = 0;
   std::int64_t time_limit_ns_ = std::numeric_limits<std::int64_t>::max();
   bool timed_out_ = false;
@@ -351,7 +371,7 @@ class Adapter : public Ipopt::TNLP {
   bool keep_start_ = false;
   Eigen::VectorXd best_x_;
   std::vector<double> g_;
-  double best_cost_ = 0.0, tol_ = 1e-4;
+  double best_cost_ = 0.0, tol_ = 1e-4, stop_below_ = 1e-4;
   bool has_costs_ = nlp_.spec().costs.any();
   bool stop_when_feasible_ = false;
   LagrangianHessian* hessian_ = nullptr;
@@ -371,6 +391,8 @@ struct Solver::Impl {
   Ipopt::SmartPtr<Adapter> adapter;
   SolveResult result;
   std::unique_ptr<LagrangianHessian> hessian;  // exact_hessian only
+  std::unique_ptr<FeasibilityStep> correction;  // a projection's Gauss-Newton steps
+  Eigen::VectorXd corrected, least_violated;     // their points
   // Ipopt builds its algorithm objects (the mu strategy among them) on OptimizeTNLP;
   // ReOptimizeTNLP with warm_start_same_structure keeps them for a re-solve of the same problem
   // (the pattern never changes); a change of solve kind (projection: monotone mu; otherwise
@@ -392,7 +414,13 @@ struct Solver::Impl {
     built_for = kind;
     set_sparse_ldl_ordering(exact ? SparseLdl::Ordering::kNestedDissection : SparseLdl::Ordering::kAmd);
     const QuietRusage quiet(quiet_timing);
-    return same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
+    const int before = adapter->iterations();
+    const Ipopt::ApplicationReturnStatus rs = same ? app->ReOptimizeTNLP(tnlp) : app->OptimizeTNLP(tnlp);
+    // A new build that stopped at its starting point (a projection's start near enough for the
+    // Gauss-Newton steps) never factorized: a warm start of the same structure would find no
+    // augmented system, so the next run builds again.
+    if (!same && adapter->iterations() == before) built_for.reset();
+    return rs;
   }
   Impl(Formulation& f, const SolverOptions& o) : nlp(f), options(o) {}
 };
@@ -458,6 +486,14 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
       throw std::invalid_argument(what);
     }
   }
+  if (!(std::isfinite(options.projection_correct_below) && options.projection_correct_below >= 0.0)) {
+    throw std::invalid_argument("nlp: projection_correct_below is " + std::to_string(options.projection_correct_below) +
+                                "; allowed: a finite number >= 0 (0: no Gauss-Newton steps)");
+  }
+  if (options.projection_corrections < 1) {
+    throw std::invalid_argument("nlp: projection_corrections is " + std::to_string(options.projection_corrections) +
+                                "; allowed: 1 or more (projection_correct_below 0 turns the steps off)");
+  }
   if (options.projection_mu && !(std::isfinite(*options.projection_mu) && *options.projection_mu > 0.0)) {
     throw std::invalid_argument("nlp: projection_mu is " + std::to_string(*options.projection_mu) +
                                 "; allowed: a finite number > 0");
@@ -509,6 +545,11 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
   s.adapter->set_projection_scale(scale);
+  if (options.project_only && options.projection_correct_below > options.constraint_tol) {
+    s.correction = std::make_unique<FeasibilityStep>(nlp, s.adapter->x_scale());
+    s.corrected.resize(nlp.num_variables());
+    s.least_violated.resize(nlp.num_variables());
+  }
   if (options.exact_hessian || refines_projections(options, nlp)) {
     s.hessian = std::make_unique<LagrangianHessian>(nlp);
     s.adapter->set_hessian(s.hessian.get());
@@ -557,7 +598,9 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool two_phase = costs && s.options.two_phase && !project && !exact;
   const bool exact_after_feasible = costs && !project && exact && s.options.two_phase;
   a.x0() = x0;
-  a.set_stop_when_feasible(project);
+  a.start() = x0;
+  const bool correcting = project && s.correction != nullptr;
+  a.set_stop_when_feasible(project, correcting ? s.options.projection_correct_below : s.options.constraint_tol);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
   // small variable-bound pushes keep Ipopt from first moving it into the interior (measured on four
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
@@ -607,6 +650,33 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // their first 40 iterations heavily regularized (lg(rg) 4-6: the Lagrangian's Hessian is far
   // from convex there) before they converged (flat: 54 iterations, 2.5 s, against 15 + 18 now).
   Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project, exact && !exact_after_feasible);
+  int corrections = 0;
+  // A projection stopped near the constraints: Gauss-Newton steps onto them (SolverOptions::
+  // projection_correct_below), and Ipopt again, to the tolerance, from the least violated point
+  // should they not get there.
+  if (correcting && rs == Ipopt::User_Requested_Stop && a.last_violation() > s.options.constraint_tol) {
+    Eigen::VectorXd& x = s.corrected;
+    x = a.x();
+    s.least_violated = x;
+    double least = a.last_violation();
+    while (corrections < s.options.projection_corrections && a.iterations() < s.options.max_iter &&
+           a.last_violation() > s.options.constraint_tol) {
+      s.correction->step(x);
+      a.record_step(x);
+      ++corrections;
+      if (a.last_violation() < least) {
+        least = a.last_violation();
+        s.least_violated = x;
+      }
+    }
+    if (a.last_violation() > s.options.constraint_tol && a.iterations() < s.options.max_iter) {
+      a.start() = s.least_violated;
+      a.set_phase(false, true);
+      a.set_stop_when_feasible(true, s.options.constraint_tol);
+      o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
+      rs = s.optimize(tnlp, project);
+    }
+  }
   // The Newton phase only from a feasible point with time and iterations left (otherwise the
   // result is phase 1's, and its status says why).
   bool exact_ran = false;
@@ -618,7 +688,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // the cheaper feasible plan of the two is kept. keep_start: the trace keeps that point's entry.
   const auto newton_from_here = [&](bool keep_start) {
     exact_ran = true;
-    a.x0() = a.x();
+    a.start() = a.x();
     a.set_phase(true, keep_start);
     a.keep_if_best(a.x());
     o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
@@ -639,18 +709,18 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // costs from there, the projection's objective and stop rule off.
   if (refines_projections(s.options, s.nlp) && feasible_with_budget() &&
       s.nlp.cost(a.x().data()) > s.options.refine_above_cost) {
-    a.set_stop_when_feasible(false);
+    a.set_stop_when_feasible(false, s.options.constraint_tol);
     a.set_proximity(0.0, 0.0);  // the costs alone, in Formulation::scaling
     newton_from_here(true);
   }
   const int polish = std::min(s.options.polish_iterations, s.options.max_iter / 4);
   if (two_phase && a.iterations() + polish < s.options.max_iter) {
-    a.x0() = a.x();
+    a.start() = a.x();
     a.set_phase(true);
     a.keep_if_best(a.x());
     o.SetIntegerValue("max_iter", s.options.max_iter - polish - a.iterations());
     s.optimize(tnlp, project);
-    a.x0() = a.x();
+    a.start() = a.x();
     a.set_phase(false);
     o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
     rs = s.optimize(tnlp, project);
@@ -662,6 +732,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   r.status = a.timed_out() ? SolveStatus::kMaxIter : map_ipopt_status(r.ipopt_status);
   r.iterations = a.iterations();
   r.refined = project && exact_ran;
+  r.corrections = corrections;
   r.solve_ms = (t_end - s.adapter->t_start()) / 1e6;
   r.first_iter_ms = r.iterations > 0 ? (s.adapter->t_first() - s.adapter->t_start()) / 1e6 : r.solve_ms;
   r.mean_iter_ms = r.iterations > 0 ? r.solve_ms / r.iterations : r.solve_ms;

@@ -21,14 +21,12 @@
 #include "stride/nlp/scenario.hpp"
 #include "stride/nlp/solver.hpp"
 
+#include "../nlp/anymal_robot.hpp"
+
 namespace stride::learn {
 namespace {
 
-const nlp::RobotParams& robot() {
-  static const nlp::RobotParams p =
-      nlp::robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
-  return p;
-}
+const nlp::RobotParams& robot() { return nlp::test_support::anymal_robot(); }
 
 // A network of the right shape whose output is one fixed vector x (zero weights, the output
 // normalization's mean x).

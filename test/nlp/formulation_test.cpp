@@ -12,13 +12,12 @@
 #include "stride/nlp/scenario.hpp"
 #include "stride/terrain/height_map.hpp"
 
+#include "anymal_robot.hpp"
+
 namespace stride::nlp {
 namespace {
 
-const RobotParams& robot() {
-  static const RobotParams p = robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
-  return p;
-}
+const RobotParams& robot() { return test_support::anymal_robot(); }
 
 int paper_count(double horizon, int steps, bool timing) {
   return static_cast<int>(std::lround(12 * horizon / 0.1)) + 20 * steps + 120 + (timing ? 2 * steps : 0);

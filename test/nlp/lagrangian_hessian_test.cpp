@@ -13,13 +13,12 @@
 #include "stride/nlp/scenario.hpp"
 #include "stride/nlp/solver.hpp"
 
+#include "anymal_robot.hpp"
+
 namespace stride::nlp {
 namespace {
 
-const RobotParams& robot() {
-  static const RobotParams p = robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
-  return p;
-}
+const RobotParams& robot() { return test_support::anymal_robot(); }
 
 // H v from the stored lower triangle against (grad L(x + e v) - grad L(x - e v)) / 2e at random
 // points (heuristic plus noise), random multipliers and directions: every entry the pattern

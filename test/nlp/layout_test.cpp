@@ -9,13 +9,12 @@
 #include "stride/nlp/scenario.hpp"
 #include "stride/nlp/solver.hpp"
 
+#include "anymal_robot.hpp"
+
 namespace stride::nlp {
 namespace {
 
-const RobotParams& robot() {
-  static const RobotParams p = robot_params_from_board(config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
-  return p;
-}
+const RobotParams& robot() { return test_support::anymal_robot(); }
 
 TEST(LayoutTest, HashTellsLayoutsApartAndIgnoresTaskAndCosts) {
   const terrain::HeightMap flat;

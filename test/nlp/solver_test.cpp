@@ -20,14 +20,12 @@
 #include "stride/config/board.hpp"
 #include "stride/nlp/scenario.hpp"
 
+#include "anymal_robot.hpp"
+
 namespace stride::nlp {
 namespace {
 
-const RobotParams& robot() {
-  static const RobotParams p = robot_params_from_board(
-      config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c"));
-  return p;
-}
+const RobotParams& robot() { return test_support::anymal_robot(); }
 
 TEST(SolverTest, MapsEveryIpoptStatus) {
   EXPECT_EQ(map_ipopt_status(0), SolveStatus::kConverged);

@@ -34,7 +34,8 @@ std::uint64_t quiet_getrusage_calls();
 // regularized. 4: Ipopt's search directions without iterative refinement (fast_step_computation).
 // 5: projections at nlp::projection_mu (3e-3 on the double pallet) and the pallets' feet priced
 // at 3 in a projection's scaling.
-inline constexpr int kSolverSettingsRevision = 5;
+// 6: a projection's last steps by Gauss-Newton (SolverOptions::projection_correct_below).
+inline constexpr int kSolverSettingsRevision = 6;
 
 // How Ipopt factorizes its KKT systems: SparseLdl (sparse_ldl.hpp: a supernodal LDL^T without
 // pivoting, behind Ipopt's MA27 interface) or Debian's MUMPS 5.5 (sequential). Measured (README,
@@ -95,6 +96,23 @@ struct SolverOptions {
   // A projection's barrier parameter (fixed, the monotone rule). Empty: nlp::projection_mu(env)
   // (scenario.hpp, with the measurements).
   std::optional<double> projection_mu;
+  // A projection's last steps (feasibility_step.hpp): once Ipopt's iterate violates the
+  // constraints by at most projection_correct_below (but more than constraint_tol), Ipopt stops
+  // and up to projection_corrections Gauss-Newton steps, each counted as an iteration, take the
+  // iterate onto the constraints' linearization (the smallest move in the projection's scaled
+  // units). Should they leave it infeasible, Ipopt goes on from the least violated of the points.
+  // 0: Ipopt to the end. Near a feasible point each step squares the violation; Ipopt's own steps
+  // there also move along the constraints towards the projection's optimum, which leaves a
+  // violation of the same order (1e-4..1e-3 for 2-3 iterations). stride train eval (shipped nets,
+  // --no-heuristic, 2 jobs), within 5 iterations without -> with: single pallet 93.7 -> 94.8 %
+  // (seed 3003, 1000 tasks) and 96.0 -> 97.5 % (seed 1001, 200), double 94.0 -> 95.7 % and 95.5
+  // -> 99.0 %, flat ground 88 -> 88 %; median iterations 4 -> 3 (single, flat), 4 (double);
+  // plans 16.8 -> 15 ms median (single, 3003), 16.8 -> 16 (double), 12.8 -> 9 (flat); outliers
+  // 0.8 -> 0.9 %, 0.1 -> 0.2 %, 7.5 -> 7.5 %. The plans cost 0.11 (single) and 0.08 (double) more
+  // on average (harness, seed 3003): the steps end the projection's descent sooner. Limits of 1e-3
+  // and 3e-3 gave 94.1 and 94.4 % (single), 3e-2 and 1e-1 (3 steps) no more than 1e-2.
+  double projection_correct_below = 1e-2;
+  int projection_corrections = 2;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
   // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
   // false, Ipopt's default "sherman-morrison" (a factorization of the diagonal part and 2 x
@@ -124,6 +142,7 @@ struct SolveResult {
   double max_violation = 0.0;
   double max_force_n = 0.0;    // largest force node magnitude
   bool refined = false;        // a projection continued with the costs (refine_above_cost)
+  int corrections = 0;         // a projection's Gauss-Newton steps (projection_correct_below)
   Eigen::VectorXd x;           // the last iterate (the solution when converged)
   // Per iteration k = 0..iterations (k = 0: the starting point, after Ipopt's bound push): the
   // largest constraint or bound violation of the iterate and its cost (the problem's costs,

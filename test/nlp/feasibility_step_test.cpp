@@ -1,0 +1,189 @@
+// The Gauss-Newton step onto the constraints (feasibility_step.hpp) and the projections that end
+// with it (SolverOptions::projection_correct_below).
+#include "stride/nlp/feasibility_step.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "stride/config/board.hpp"
+#include "stride/core/alloc_counter.hpp"
+#include "stride/nlp/scenario.hpp"
+#include "stride/nlp/solver.hpp"
+
+#include "anymal_robot.hpp"
+
+namespace stride::nlp {
+namespace {
+
+const RobotParams& robot() { return test_support::anymal_robot(); }
+
+// The single pallet's problem with costs, for a task by its step, and a feasible plan of it (the
+// heuristic's projection, Ipopt to the tolerance without the steps).
+struct PalletPlan {
+  const terrain::PalletPose pallet{1.2, 0.0, 0.0};
+  const terrain::HeightMap map{terrain::TerrainKind::kSinglePallet, pallet};
+  Formulation nlp{scenario_spec(terrain::TerrainKind::kSinglePallet, true), robot(), map};
+  Eigen::VectorXd guess, feasible, x_scale, g_scale;
+  explicit PalletPlan(const Eigen::Vector3d& task) {
+    nlp.set_task(scenario_task(terrain::TerrainKind::kSinglePallet, task, pallet));
+    guess.resize(nlp.num_variables());
+    nlp.heuristic(guess);
+    SolverOptions options;
+    options.project_only = true;
+    options.projection_correct_below = 0.0;
+    Solver solver(nlp, options);
+    const SolveResult& r = solver.solve(guess);
+    EXPECT_EQ(r.status, SolveStatus::kConverged);
+    EXPECT_EQ(r.corrections, 0);
+    feasible = r.x;
+    x_scale.resize(nlp.num_variables());
+    g_scale.resize(nlp.num_constraints());
+    nlp.scaling(x_scale.data(), g_scale.data());
+  }
+  // The feasible plan moved by size in every free variable (scaled units, random signs).
+  Eigen::VectorXd moved(double size, unsigned seed) const {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Eigen::VectorXd x = feasible;
+    for (int i = 0; i < x.size(); ++i) {
+      if (nlp.x_lower()[i] == nlp.x_upper()[i]) continue;
+      x[i] = std::clamp(x[i] + size * u(rng) / x_scale[i], nlp.x_lower()[i], nlp.x_upper()[i]);
+    }
+    return x;
+  }
+};
+
+// Near a feasible point a step leaves about the square of the violation (the linearization's
+// error), keeps the fixed variables and the bounds, and allocates nothing. (Moved by 1e-5 and
+// 1e-4 in every variable, the plan violates its dynamics by 2e-2 and 0.2: the splines' nodes
+// carry the accelerations; the steps left 1e-7 and 2e-5.)
+TEST(FeasibilityStepTest, SquaresASmallViolationWithoutAllocating) {
+  PalletPlan plan({-1.0, 0.3, 0.2});
+  FeasibilityStep step(plan.nlp, plan.x_scale);
+  for (const double size : {1e-5, 1e-4}) {
+    Eigen::VectorXd x = plan.moved(size, 7);
+    const double before = plan.nlp.max_violation(x.data());
+    ASSERT_GT(before, 1e-4) << size;  // the tolerance of a converged plan
+    int held = 0;
+    {
+      core::AllocationScope scope;
+      held = step.step(x);
+      EXPECT_EQ(scope.count(), 0);
+    }
+    const double after = plan.nlp.max_violation(x.data());
+    EXPECT_GT(held, 0);
+    EXPECT_LT(after, 1e-4) << size << ": " << before << " -> " << after;
+    EXPECT_LT(after, 1e-2 * before) << size << ": " << before << " -> " << after;
+    for (int i = 0; i < x.size(); ++i) {
+      const double lo = plan.nlp.x_lower()[i], hi = plan.nlp.x_upper()[i];
+      if (lo == hi) {
+        EXPECT_EQ(x[i], lo) << i;
+      } else {
+        EXPECT_GE(x[i], lo) << i;
+        EXPECT_LE(x[i], hi) << i;
+      }
+    }
+  }
+}
+
+// The move is the smallest in the metric: pricing one category ten times higher, the step moves
+// it less (and the rest more) for the same repair.
+TEST(FeasibilityStepTest, MovesAPricierCategoryLess) {
+  PalletPlan plan({-0.8, -0.2, -0.1});
+  const std::vector<VariableCategory>& category = plan.nlp.variable_categories();
+  const Eigen::VectorXd start = plan.moved(1e-4, 11);
+  auto force_move = [&](const Eigen::VectorXd& x_scale) {
+    FeasibilityStep step(plan.nlp, x_scale);
+    Eigen::VectorXd x = start;
+    step.step(x);
+    EXPECT_LT(plan.nlp.max_violation(x.data()), 1e-4);
+    double force = 0.0, other = 0.0;
+    for (int i = 0; i < x.size(); ++i) {
+      const double d = std::abs(x[i] - start[i]) * plan.x_scale[i];
+      double& c = category[i] == VariableCategory::kForce ? force : other;
+      c += d * d;
+    }
+    return std::pair{std::sqrt(force), std::sqrt(other)};
+  };
+  Eigen::VectorXd pricier = plan.x_scale;
+  for (int i = 0; i < pricier.size(); ++i) {
+    if (category[i] == VariableCategory::kForce) pricier[i] *= 10.0;
+  }
+  const auto [force_plain, other_plain] = force_move(plan.x_scale);
+  const auto [force_pricier, other_pricier] = force_move(pricier);
+  EXPECT_LT(force_pricier, 0.5 * force_plain);
+  EXPECT_GT(other_pricier, other_plain);
+  EXPECT_THROW(FeasibilityStep(plan.nlp, plan.x_scale.head(3)), std::invalid_argument);
+}
+
+// A projection stops Ipopt once its iterate is near the constraints and ends with the steps: a
+// feasible plan, the steps counted as iterations in the trace, in fewer iterations than Ipopt
+// alone from the same guess (a feasible plan moved off the constraints, as a learned guess is).
+TEST(FeasibilityStepTest, ProjectionEndsWithStepsInFewerIterations) {
+  PalletPlan plan({-1.0, 0.3, 0.2});
+  const Eigen::VectorXd guess = plan.moved(1e-4, 3);
+  SolverOptions options;
+  options.project_only = true;
+  options.projection_correct_below = 0.0;
+  Solver plain(plan.nlp, options);
+  const SolveResult without = plain.solve(guess);
+  options.projection_correct_below = 1e-2;
+  Solver corrected(plan.nlp, options);
+  const SolveResult& with = corrected.solve(guess);
+  ASSERT_EQ(with.status, SolveStatus::kConverged);
+  EXPECT_GE(with.corrections, 1);
+  EXPECT_LE(with.corrections, options.projection_corrections);
+  EXPECT_LE(with.max_violation, options.constraint_tol);
+  EXPECT_LT(with.iterations, without.iterations);
+  ASSERT_EQ(with.trace_violation.size(), static_cast<size_t>(with.iterations) + 1);
+  EXPECT_EQ(with.trace_violation.back(), with.max_violation);
+  // The iterate the steps started from: near the constraints, not within the tolerance.
+  const double handed_over = with.trace_violation[with.iterations - with.corrections];
+  EXPECT_LE(handed_over, 1e-2);
+  EXPECT_GT(handed_over, options.constraint_tol);
+  // Bad settings are errors naming the option.
+  for (const double bad : {-1e-3, std::numeric_limits<double>::quiet_NaN()}) {
+    options.projection_correct_below = bad;
+    EXPECT_THROW(Solver(plan.nlp, options), std::invalid_argument) << bad;
+  }
+  options.projection_correct_below = 1e-2;
+  options.projection_corrections = 0;
+  EXPECT_THROW(Solver(plan.nlp, options), std::invalid_argument);
+}
+
+// Steps that leave the iterate infeasible hand it back to Ipopt, which goes on to the tolerance
+// from the least violated point. Here Ipopt hands over at once (a limit of 100: its starting
+// point is near enough) a guess too far for one step (moved by 3e-3: violation 6.7, after the
+// step 0.3).
+TEST(FeasibilityStepTest, FallsBackToIpoptWhenTheStepsFallShort) {
+  PalletPlan plan({-1.0, 0.3, 0.2});
+  const Eigen::VectorXd guess = plan.moved(3e-3, 7);
+  SolverOptions options;
+  options.project_only = true;
+  options.projection_correct_below = 100.0;
+  options.projection_corrections = 1;
+  Solver solver(plan.nlp, options);
+  // First a guess the step alone projects: Ipopt stops at its starting point without a
+  // factorization, and the Solver's next Ipopt run must build its structures again.
+  const SolveResult& near = solver.solve(plan.moved(1e-5, 7));
+  ASSERT_EQ(near.status, SolveStatus::kConverged);
+  EXPECT_EQ(near.iterations, 1);
+  EXPECT_EQ(near.corrections, 1);
+  const SolveResult& r = solver.solve(guess);
+  ASSERT_EQ(r.status, SolveStatus::kConverged)
+      << "ipopt " << r.ipopt_status << ", " << r.iterations << " iterations, " << r.corrections
+      << " steps, violation " << r.max_violation;
+  EXPECT_EQ(r.corrections, 1);
+  EXPECT_LE(r.max_violation, options.constraint_tol);
+  ASSERT_EQ(r.trace_violation.size(), static_cast<size_t>(r.iterations) + 1);
+  EXPECT_GT(r.trace_violation[1], options.constraint_tol);  // the step's point
+  EXPECT_LT(r.trace_violation[1], r.trace_violation[0]);
+  EXPECT_GT(r.iterations, 1);  // Ipopt's iterations after it
+  EXPECT_EQ(r.trace_violation.back(), r.max_violation);
+}
+
+}  // namespace
+}  // namespace stride::nlp
