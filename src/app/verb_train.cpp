@@ -983,6 +983,7 @@ int train_eval(int argc, char** argv) {
 
   std::vector<learn::InitializerStats> stats;
   std::vector<std::vector<learn::Record>> all;
+  std::vector<char> projected;  // per initializer: solved by the projection (its gen config's mode)
   for (const Entry& e : entries) {
     GenConfig g;
     g.env = env;
@@ -1009,6 +1010,7 @@ int train_eval(int argc, char** argv) {
     recs.erase(std::remove_if(recs.begin(), recs.end(), [&](const learn::Record& r) { return r.index >= g.tasks; }),
                recs.end());
     stats.push_back(learn::initializer_stats(e.name, recs, threshold));
+    projected.push_back(g.project);
     all.push_back(std::move(recs));
   }
   const bool plotted = write_eval_plots(out, stats, all, threshold);
@@ -1023,7 +1025,8 @@ int train_eval(int argc, char** argv) {
         .field("iterations_limit", static_cast<long>(args.get_int("iters", 1, 10000)))
         .field("learned_mode", lmode);
     w.key("initializers").begin_array();
-    for (const learn::InitializerStats& s : stats) {
+    for (std::size_t i_init = 0; i_init < stats.size(); ++i_init) {
+      const learn::InitializerStats& s = stats[i_init];
       w.begin_object().field("name", s.name).field("tasks", s.tasks);
       w.key("converged_within").begin_object();
       const char* keys[4] = {"0", "5", "25", "100"};
@@ -1043,9 +1046,7 @@ int train_eval(int argc, char** argv) {
           .field("plan_ms_p99", s.plan_ms_p99)
           .field("plan_ms_max", s.plan_ms_max);
       // Projections: the share refined with the costs past the first feasible plan.
-      if (s.name == "heuristic_project" || (s.name != "heuristic" && lmode == "project")) {
-        w.field("refined_fraction", s.past_feasible_fraction);
-      }
+      if (projected[i_init]) w.field("refined_fraction", s.past_feasible_fraction);
       w.end_object();
     }
     w.end_array();

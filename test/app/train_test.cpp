@@ -132,6 +132,7 @@ TEST(TrainTest, GenResumesShardsMergeFitExportAndPlan) {
   EXPECT_EQ(only.exit_code, 0) << only.out;
   EXPECT_NE(only.out.find("\"name\": \"cycle1\""), std::string::npos) << only.out;
   EXPECT_EQ(only.out.find("\"name\": \"heuristic"), std::string::npos) << only.out;
+  EXPECT_NE(only.out.find("\"refined_fraction\""), std::string::npos) << "a projection's entry: " << only.out;
   const Output none = run_stride("train eval --env flat --tasks 2 --seed 6 --no-shipped --no-heuristic --no-heuristic-project --out " + dir + "/eval2");
   EXPECT_EQ(none.exit_code, 2);
   EXPECT_NE(none.out.find("nothing to evaluate"), std::string::npos) << none.out;
