@@ -1,6 +1,7 @@
 #include "stride/nlp/feasibility_step.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -12,15 +13,18 @@ namespace stride::nlp {
 namespace {
 // The constraints' block's regularization (scaled units, where the Jacobian's entries are O(1)):
 // below any real row's pivot, large enough that a row repeating another has a finite multiplier.
-constexpr double kRegularization = 1e-10;
+constexpr double kRegularization = 1e-8;
 constexpr double kPivotFloor = 1e-14;
+// A solve whose linearization residual exceeds this share of the largest row distance is not a
+// step (a nearly singular system: the elimination order can grow entries like 1 / eps).
+constexpr double kResidualShare = 1e-3;
 }  // namespace
 
 struct FeasibilityStep::Impl {
   Formulation& nlp;
   int n = 0, m = 0, nnz = 0;
   std::vector<int> jac_rows, jac_cols;
-  std::vector<double> jac, g, x_scale, g_scale, values, rhs;
+  std::vector<double> jac, g, x_scale, g_scale, values, rhs, residual;
   std::vector<char> fixed, active;
   std::unique_ptr<SparseLdl> ldl;
   Impl(Formulation& f) : nlp(f) {}
@@ -60,6 +64,7 @@ FeasibilityStep::FeasibilityStep(Formulation& nlp, const Eigen::Ref<const Eigen:
   s.ldl = std::make_unique<SparseLdl>(s.n + s.m, nz, rows.data(), cols.data(), false);
   s.values.resize(nz);
   s.rhs.resize(s.n + s.m);
+  s.residual.resize(s.m);
   std::fill_n(s.values.begin(), s.n, 1.0);
 }
 
@@ -90,8 +95,19 @@ int FeasibilityStep::step(Eigen::Ref<Eigen::VectorXd> x) {
     s.values[s.n + q] = use ? s.g_scale[i] * s.jac[q] / s.x_scale[j] : 0.0;
   }
   std::fill_n(s.rhs.begin(), s.n, 0.0);
+  std::copy_n(r, s.m, s.residual.begin());
+  double largest = 0.0;
+  for (int i = 0; i < s.m; ++i) largest = std::max(largest, std::abs(r[i]));
   s.ldl->factor(s.values.data(), kPivotFloor);
+  if (s.ldl->floored_pivots() > 0) return -1;
   s.ldl->solve(s.rhs.data());
+  // The linearization's residual r - A dx (a free row's is 0 - 0).
+  for (int q = 0; q < s.nnz; ++q) s.residual[s.jac_rows[q]] -= s.values[s.n + q] * s.rhs[s.jac_cols[q]];
+  double worst = 0.0;
+  for (int i = 0; i < s.m; ++i) worst = std::max(worst, std::abs(s.residual[i]));
+  bool finite = true;
+  for (int j = 0; j < s.n; ++j) finite = finite && std::isfinite(s.rhs[j]);
+  if (!finite || !(worst <= kResidualShare * largest)) return -1;
   for (int j = 0; j < s.n; ++j) {
     if (s.fixed[j]) continue;
     x[j] = std::clamp(x[j] + s.rhs[j] / s.x_scale[j], xl[j], xu[j]);

@@ -144,6 +144,11 @@ class Adapter : public Ipopt::TNLP {
   }
   void set_time_limit(double seconds) { time_limit_ns_ = static_cast<std::int64_t>(seconds * 1e9); }
   bool timed_out() const { return timed_out_; }
+  // Whether the solve's time is up (and then timed_out() from now on).
+  bool past_time_limit() {
+    if (core::now_ns() - t_start_ > time_limit_ns_) timed_out_ = true;
+    return timed_out_;
+  }
 
   Eigen::VectorXd& x0() { return x0_; }        // the projection's anchor (the guess)
   Eigen::VectorXd& start() { return start_; }  // where the next Ipopt run starts
@@ -152,6 +157,7 @@ class Adapter : public Ipopt::TNLP {
   double last_violation() const { return last_violation_; }
   // A step made outside Ipopt (a projection's Gauss-Newton step): the current point and one more
   // iteration in the trace.
+  void set_x(const Eigen::VectorXd& x) { x_ = x; }  // the result, no trace entry
   void record_step(const Eigen::VectorXd& x) {
     eval_g(x.size(), x.data(), true, static_cast<Ipopt::Index>(g_.size()), g_.data());
     x_ = x;
@@ -344,10 +350,7 @@ class Adapter : public Ipopt::TNLP {
       trace_violation_[iterations_] = last_violation_;
       trace_cost_[iterations_] = last_cost_;
     }
-    if (t - t_start_ > time_limit_ns_) {
-      timed_out_ = true;
-      return false;
-    }
+    if (past_time_limit()) return false;
     return !(stop_when_feasible_ && last_violation_ <= stop_below_);
   }
   void finalize_solution(Ipopt::SolverReturn, Ipopt::Index n, const Ipopt::Number* x,
@@ -564,6 +567,7 @@ double Solver::prepare(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const SolverOptions kept = o;
   const std::int64_t t0 = core::now_ns();
   o.max_iter = 1;
+  o.projection_correct_below = 0.0;  // Ipopt's iteration (a start near the constraints would skip it)
   try {
     solve(x0);  // the projection, or the L-BFGS run (the first phase of every costed solve)
     const bool costed_newton = kept.exact_hessian && !kept.project_only && impl_->nlp.spec().costs.any();
@@ -599,7 +603,8 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool exact_after_feasible = costs && !project && exact && s.options.two_phase;
   a.x0() = x0;
   a.start() = x0;
-  const bool correcting = project && s.correction != nullptr;
+  const bool correcting = project && s.correction != nullptr &&
+                          s.options.projection_correct_below > s.options.constraint_tol;
   a.set_stop_when_feasible(project, correcting ? s.options.projection_correct_below : s.options.constraint_tol);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
   // small variable-bound pushes keep Ipopt from first moving it into the interior (measured on four
@@ -649,19 +654,23 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // the exact Hessian from that point. Started at the heuristic, the exact Newton steps spent
   // their first 40 iterations heavily regularized (lg(rg) 4-6: the Lagrangian's Hessian is far
   // from convex there) before they converged (flat: 54 iterations, 2.5 s, against 15 + 18 now).
-  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project, exact && !exact_after_feasible);
+  const bool first_exact = exact && !exact_after_feasible;
+  Ipopt::ApplicationReturnStatus rs = s.optimize(tnlp, project, first_exact);
   int corrections = 0;
-  // A projection stopped near the constraints: Gauss-Newton steps onto them (SolverOptions::
-  // projection_correct_below), and Ipopt again, to the tolerance, from the least violated point
-  // should they not get there.
-  if (correcting && rs == Ipopt::User_Requested_Stop && a.last_violation() > s.options.constraint_tol) {
+  // A projection stopped near the constraints (not by the time limit, which stops it the same
+  // way): Gauss-Newton steps onto them (SolverOptions::projection_correct_below), and Ipopt again,
+  // to the tolerance, from the least violated point should they not get there. Without the
+  // iterations or the time for that, the result is the least violated point, and max_iter.
+  if (correcting && rs == Ipopt::User_Requested_Stop && !a.timed_out() &&
+      a.last_violation() > s.options.constraint_tol &&
+      a.last_violation() <= s.options.projection_correct_below) {
     Eigen::VectorXd& x = s.corrected;
     x = a.x();
     s.least_violated = x;
     double least = a.last_violation();
     while (corrections < s.options.projection_corrections && a.iterations() < s.options.max_iter &&
-           a.last_violation() > s.options.constraint_tol) {
-      s.correction->step(x);
+           a.last_violation() > s.options.constraint_tol && !a.past_time_limit()) {
+      if (s.correction->step(x) < 0) break;  // no usable step from here (x unchanged)
       a.record_step(x);
       ++corrections;
       if (a.last_violation() < least) {
@@ -669,12 +678,17 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
         s.least_violated = x;
       }
     }
-    if (a.last_violation() > s.options.constraint_tol && a.iterations() < s.options.max_iter) {
-      a.start() = s.least_violated;
-      a.set_phase(false, true);
-      a.set_stop_when_feasible(true, s.options.constraint_tol);
-      o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
-      rs = s.optimize(tnlp, project);
+    if (a.last_violation() > s.options.constraint_tol) {
+      if (a.iterations() < s.options.max_iter && !a.past_time_limit()) {
+        a.start() = s.least_violated;
+        a.set_phase(false, true);
+        a.set_stop_when_feasible(true, s.options.constraint_tol);
+        o.SetIntegerValue("max_iter", s.options.max_iter - a.iterations());
+        rs = s.optimize(tnlp, project, first_exact);
+      } else {
+        a.set_x(s.least_violated);
+        rs = Ipopt::Maximum_Iterations_Exceeded;
+      }
     }
   }
   // The Newton phase only from a feasible point with time and iterations left (otherwise the

@@ -61,6 +61,7 @@ struct PalletPlan {
 // 1e-4 in every variable, the plan violates its dynamics by 2e-2 and 0.2: the splines' nodes
 // carry the accelerations; the steps left 1e-7 and 2e-5.)
 TEST(FeasibilityStepTest, SquaresASmallViolationWithoutAllocating) {
+  ASSERT_TRUE(core::allocation_hooks_linked());
   PalletPlan plan({-1.0, 0.3, 0.2});
   FeasibilityStep step(plan.nlp, plan.x_scale);
   for (const double size : {1e-5, 1e-4}) {
@@ -183,6 +184,32 @@ TEST(FeasibilityStepTest, FallsBackToIpoptWhenTheStepsFallShort) {
   EXPECT_LT(r.trace_violation[1], r.trace_violation[0]);
   EXPECT_GT(r.iterations, 1);  // Ipopt's iterations after it
   EXPECT_EQ(r.trace_violation.back(), r.max_violation);
+}
+
+// Out of iterations after a step that falls short: max_iter, and the result is the least violated
+// point (the step's, 0.3 against the guess's 6.7). Out of time when Ipopt stops: no steps.
+TEST(FeasibilityStepTest, OutOfIterationsOrTimeEndsAtTheLeastViolatedPoint) {
+  PalletPlan plan({-1.0, 0.3, 0.2});
+  const Eigen::VectorXd guess = plan.moved(3e-3, 7);
+  const double start = plan.nlp.max_violation(guess.data());
+  SolverOptions options;
+  options.project_only = true;
+  options.projection_correct_below = 100.0;
+  options.max_iter = 1;
+  Solver one_step(plan.nlp, options);
+  const SolveResult& r = one_step.solve(guess);
+  EXPECT_EQ(r.status, SolveStatus::kMaxIter);
+  EXPECT_EQ(r.iterations, 1);
+  EXPECT_EQ(r.corrections, 1);
+  EXPECT_GT(r.max_violation, options.constraint_tol);
+  EXPECT_LT(r.max_violation, 0.1 * start);
+  EXPECT_EQ(r.max_violation, r.trace_violation[1]);
+  options.max_iter = 100;
+  options.time_limit_s = 1e-9;
+  Solver no_time(plan.nlp, options);
+  const SolveResult& late = no_time.solve(guess);
+  EXPECT_EQ(late.status, SolveStatus::kMaxIter);
+  EXPECT_EQ(late.corrections, 0);
 }
 
 }  // namespace

@@ -13,7 +13,7 @@
 // The step solves the quasi-definite system [I A'; A -eps I] [dx; y] = [0; r] in scaled units
 // (dx = diag(x_scale) times the move, A and r = diag(g_scale) times the Jacobian over x_scale
 // and the rows' distance to their targets), so dx = A' (A A' + eps I)^-1 r, the minimum-norm
-// move; eps regularizes rows that depend on others. SparseLdl factorizes it without pivoting
+// move; eps (1e-8) regularizes rows that depend on others. SparseLdl factorizes it without pivoting
 // (quasi-definite: any symmetric ordering has an LDL^T). The pattern is the Jacobian's, fixed:
 // analysed once at construction; step() allocates nothing. Measured (this VM): a step 1.4 ms on
 // flat ground (848 variables, 1618 rows), 2.5 ms on the pallets (1132, 2240), the analysis 12-19
@@ -35,7 +35,9 @@ class FeasibilityStep {
   FeasibilityStep(const FeasibilityStep&) = delete;
   FeasibilityStep& operator=(const FeasibilityStep&) = delete;
 
-  // One step from x, in place. Returns the number of rows it held to a target.
+  // One step from x, in place. Returns the number of rows it held to a target, or -1 (x
+  // unchanged) when the system was numerically singular (a pivot floored, the linearization's
+  // residual over 1e-3 of the largest row distance, or a value not finite).
   int step(Eigen::Ref<Eigen::VectorXd> x);
 
  private:
