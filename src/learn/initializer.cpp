@@ -98,6 +98,9 @@ void LearnedInitializer::guess(const Eigen::Vector3d& task, const terrain::Palle
   // Footholds blended across a step edge: onto the level the network's height says, kEdgeMargin off
   // the edge (the edge cost's intent).
   nlp_->snap_footholds(x, kEdgeMargin);
+  // The start and goal states the task fixes: reached smoothly (the clamp below then moves
+  // nothing there).
+  nlp_->ease_into_fixed_base_states(x, kFixedStateEase);
   x = x.cwiseMax(nlp_->x_lower()).cwiseMin(nlp_->x_upper());
 }
 

@@ -1532,6 +1532,29 @@ int Formulation::snap_footholds(Eigen::Ref<Eigen::VectorXd> x, double margin) co
   return moved;
 }
 
+void Formulation::ease_into_fixed_base_states(Eigen::Ref<Eigen::VectorXd> x, double tau) const {
+  const Impl& s = *impl_;
+  if (!(tau > 0.0)) throw std::invalid_argument("nlp: ease_into_fixed_base_states: tau must be > 0");
+  const double decay = std::exp(-s.spec.dt / tau);
+  for (const std::vector<int>* nodes : {&s.base_lin, &s.base_ang}) {
+    const int count = static_cast<int>(nodes->size());
+    for (int end = 0; end < 2; ++end) {
+      const auto node = [&](int j) { return (*nodes)[end == 0 ? j : count - 1 - j]; };
+      for (int k = 0; k < 6; ++k) {
+        const int v0 = s.slot(node(0), k);
+        if (v0 < 0 || s.xl[v0] != s.xu[v0]) continue;
+        const double offset = s.xl[v0] - x[v0];
+        double w = 1.0;
+        for (int j = 1; j < count; ++j) {
+          w *= decay;
+          const int v = s.slot(node(j), k);
+          if (v >= 0) x[v] += w * offset;
+        }
+      }
+    }
+  }
+}
+
 void Formulation::transform(Eigen::Ref<Eigen::VectorXd> x, double dx, double dy, double yaw) const {
   const Impl& s = *impl_;
   const double c = std::cos(yaw), sn = std::sin(yaw);

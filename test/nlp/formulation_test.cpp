@@ -9,6 +9,7 @@
 #include <random>
 
 #include "stride/config/board.hpp"
+#include "stride/core/alloc_counter.hpp"
 #include "stride/nlp/scenario.hpp"
 #include "stride/terrain/height_map.hpp"
 
@@ -191,6 +192,58 @@ TEST(FormulationTest, EdgeCostLeavesOutTheFootholdsTheTaskFixes) {
     if (moved_to_edge(i) > base + 10.0) ++raised;
   }
   EXPECT_GE(raised, spec.steps);  // one foothold per step at least
+}
+
+// A guess whose base orientation is off by 0.05 (every node's values and rates, as a regression's
+// error at a corner task): clamped to the task's fixed start and goal states it jumps between
+// them and the next nodes; eased into them first, the error fades and the orientation costs less.
+// Nothing else moves, a guess that meets the fixed states is left as it is, nothing allocates.
+TEST(FormulationTest, EaseIntoFixedBaseStatesFadesAnOffsetInsteadOfJumping) {
+  ASSERT_TRUE(core::allocation_hooks_linked());
+  const terrain::PalletPose pallet{};
+  const terrain::HeightMap map(terrain::TerrainKind::kSinglePallet, pallet);
+  Formulation nlp(scenario_spec(terrain::TerrainKind::kSinglePallet, true), robot(), map);
+  nlp.set_task(scenario_task(terrain::TerrainKind::kSinglePallet, {-1.0, 0.3, 0.4}, pallet));
+  Eigen::VectorXd x(nlp.num_variables());
+  nlp.heuristic(x);
+  Eigen::VectorXd same = x;
+  {
+    core::AllocationScope scope;
+    nlp.ease_into_fixed_base_states(same, 0.3);
+    EXPECT_EQ(scope.count(), 0);
+  }
+  EXPECT_EQ((same - x).lpNorm<Eigen::Infinity>(), 0.0);
+  const std::vector<VariableCategory>& category = nlp.variable_categories();
+  Eigen::VectorXd off = x;
+  for (int i = 0; i < off.size(); ++i) {
+    if (category[i] == VariableCategory::kBaseAngular) off[i] += 0.05;
+  }
+  Eigen::VectorXd eased = off;
+  nlp.ease_into_fixed_base_states(eased, 0.3);
+  const auto clamp = [&](Eigen::VectorXd v) { return Eigen::VectorXd(v.cwiseMax(nlp.x_lower()).cwiseMin(nlp.x_upper())); };
+  const Eigen::VectorXd clamped_only = clamp(off), clamped_eased = clamp(eased);
+  // The clamp moves only the fixed states themselves.
+  for (int i = 0; i < x.size(); ++i) {
+    if (clamped_eased[i] != eased[i]) EXPECT_EQ(nlp.x_lower()[i], nlp.x_upper()[i]) << i;
+  }
+  int angular = -1;
+  for (int t = 0; t < nlp.num_cost_terms(); ++t) {
+    if (nlp.cost_term_name(t) == "base_angular_velocity") angular = t;
+  }
+  ASSERT_GE(angular, 0);
+  const double jump = nlp.cost_term(angular, clamped_only.data(), nullptr);
+  const double faded = nlp.cost_term(angular, clamped_eased.data(), nullptr);
+  EXPECT_LT(faded, 0.5 * jump) << jump << " -> " << faded;
+  int moved = 0;
+  for (int i = 0; i < x.size(); ++i) {
+    if (category[i] != VariableCategory::kBaseAngular) {
+      EXPECT_EQ(eased[i], off[i]) << i;
+    } else if (eased[i] != off[i]) {
+      ++moved;
+    }
+  }
+  EXPECT_GT(moved, 0);
+  EXPECT_THROW(nlp.ease_into_fixed_base_states(eased, 0.0), std::invalid_argument);
 }
 
 }  // namespace

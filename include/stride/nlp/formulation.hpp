@@ -176,6 +176,13 @@ class Formulation {
   // the foothold's own z (so z says which level it meant), and puts it on the terrain there. A
   // regression's guess blends the two sides of an edge; this picks one. Returns how many moved.
   int snap_footholds(Eigen::Ref<Eigen::VectorXd> x, double margin) const;
+  // For each base node value and rate that the task fixes at the first or the last node (lower
+  // bound = upper bound), moves the same quantity at the other nodes by the offset the bounds will
+  // make at that end, decaying as exp(-t / tau) with the time t from it. A regression's error at a
+  // fixed state then fades over the next nodes instead of jumping between the clamped node and
+  // the next (0.07 rad of yaw in 0.1 s at the start of a corner task: a costly bulge in the
+  // Hermite spline). Changes nothing where the guess meets the fixed states; allocates nothing.
+  void ease_into_fixed_base_states(Eigen::Ref<Eigen::VectorXd> x, double tau) const;
 
   // New start and goal: moves the bounds of the initial and final state (and in kFixFeet the
   // fixed footholds). Does not allocate.
