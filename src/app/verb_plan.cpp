@@ -241,6 +241,7 @@ int verb_plan(int argc, char** argv) {
     w.end_object()
         .field("refined", r.refined)
         .field("iterations", r.iterations)
+        .field("gauss_newton_steps", r.corrections)  // a projection's last steps, in iterations
         .field("status", nlp::status_name(r.status))
         .field("ipopt_status", r.ipopt_status)
         .field("solve_ms", r.solve_ms)
