@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <string>
 
 #include "stride/config/board.hpp"
 #include "stride/core/alloc_counter.hpp"
@@ -20,6 +21,15 @@ namespace {
 
 const RobotParams& robot() { return test_support::anymal_robot(); }
 
+// A projection's options with the steps' limit and count.
+SolverOptions projection(double correct_below, int corrections = 2) {
+  SolverOptions options;
+  options.project_only = true;
+  options.projection_correct_below = correct_below;
+  options.projection_corrections = corrections;
+  return options;
+}
+
 // The single pallet's problem with costs, for a task by its step, and a feasible plan of it (the
 // heuristic's projection, Ipopt to the tolerance without the steps).
 struct PalletPlan {
@@ -31,10 +41,7 @@ struct PalletPlan {
     nlp.set_task(scenario_task(terrain::TerrainKind::kSinglePallet, task, pallet));
     guess.resize(nlp.num_variables());
     nlp.heuristic(guess);
-    SolverOptions options;
-    options.project_only = true;
-    options.projection_correct_below = 0.0;
-    Solver solver(nlp, options);
+    Solver solver(nlp, projection(0.0));
     const SolveResult& r = solver.solve(guess);
     EXPECT_EQ(r.status, SolveStatus::kConverged);
     EXPECT_EQ(r.corrections, 0);
@@ -126,12 +133,9 @@ TEST(FeasibilityStepTest, MovesAPricierCategoryLess) {
 TEST(FeasibilityStepTest, ProjectionEndsWithStepsInFewerIterations) {
   PalletPlan plan({-1.0, 0.3, 0.2});
   const Eigen::VectorXd guess = plan.moved(1e-4, 3);
-  SolverOptions options;
-  options.project_only = true;
-  options.projection_correct_below = 0.0;
-  Solver plain(plan.nlp, options);
+  Solver plain(plan.nlp, projection(0.0));
   const SolveResult without = plain.solve(guess);
-  options.projection_correct_below = 1e-2;
+  SolverOptions options = projection(1e-2);
   Solver corrected(plan.nlp, options);
   const SolveResult& with = corrected.solve(guess);
   ASSERT_EQ(with.status, SolveStatus::kConverged);
@@ -146,13 +150,18 @@ TEST(FeasibilityStepTest, ProjectionEndsWithStepsInFewerIterations) {
   EXPECT_LE(handed_over, 1e-2);
   EXPECT_GT(handed_over, options.constraint_tol);
   // Bad settings are errors naming the option.
+  const auto refused = [&](const SolverOptions& bad, const char* name) {
+    try {
+      Solver solver(plan.nlp, bad);
+      ADD_FAILURE() << "no error for " << name;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  };
   for (const double bad : {-1e-3, std::numeric_limits<double>::quiet_NaN()}) {
-    options.projection_correct_below = bad;
-    EXPECT_THROW(Solver(plan.nlp, options), std::invalid_argument) << bad;
+    refused(projection(bad), "projection_correct_below");
   }
-  options.projection_correct_below = 1e-2;
-  options.projection_corrections = 0;
-  EXPECT_THROW(Solver(plan.nlp, options), std::invalid_argument);
+  refused(projection(1e-2, 0), "projection_corrections");
 }
 
 // Steps that leave the iterate infeasible hand it back to Ipopt, which goes on to the tolerance
@@ -162,10 +171,7 @@ TEST(FeasibilityStepTest, ProjectionEndsWithStepsInFewerIterations) {
 TEST(FeasibilityStepTest, FallsBackToIpoptWhenTheStepsFallShort) {
   PalletPlan plan({-1.0, 0.3, 0.2});
   const Eigen::VectorXd guess = plan.moved(3e-3, 7);
-  SolverOptions options;
-  options.project_only = true;
-  options.projection_correct_below = 100.0;
-  options.projection_corrections = 1;
+  const SolverOptions options = projection(100.0, 1);
   Solver solver(plan.nlp, options);
   // First a guess the step alone projects: Ipopt stops at its starting point without a
   // factorization, and the Solver's next Ipopt run must build its structures again.
@@ -192,9 +198,7 @@ TEST(FeasibilityStepTest, OutOfIterationsOrTimeEndsAtTheLeastViolatedPoint) {
   PalletPlan plan({-1.0, 0.3, 0.2});
   const Eigen::VectorXd guess = plan.moved(3e-3, 7);
   const double start = plan.nlp.max_violation(guess.data());
-  SolverOptions options;
-  options.project_only = true;
-  options.projection_correct_below = 100.0;
+  SolverOptions options = projection(100.0);
   options.max_iter = 1;
   Solver one_step(plan.nlp, options);
   const SolveResult& r = one_step.solve(guess);
