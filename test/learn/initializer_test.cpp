@@ -191,9 +191,10 @@ TEST(InitializerTest, CostThresholdComesFromTheFitReport) {
 
 // A projection that lands on a plan costlier than the threshold (SolverOptions::refine_above_cost)
 // goes on with the costs and the exact Hessian from that plan: the same first iterations, then a
-// cheaper feasible plan (the flat ground's learned plans do not: learned_refines_costly_projections). Task 268 of seed 3003 (1.44 m back, 0.51 m aside, yawed -24 degrees, a
-// corner of the task space) projects to cost 16.1, above the shipped threshold (9.38); refined,
-// 10-11. A cheap projection is left as it is.
+// cheaper feasible plan (the flat ground's learned plans do not: learned_refines_costly_projections). Task 160 of seed 3003 (1.03 m back, 0.66 m aside, yawed -27 degrees, a
+// corner of the task space) projects to cost 18.5 with the fourteenth session's net, above the
+// shipped threshold (9.38); refined, 7.7. (The net before it projected task 268 to 16.1; this one
+// to 10.0.) A cheap projection is left as it is.
 TEST(ShippedWeightsTest, ACostlyProjectionIsRefinedWithTheCosts) {
   const auto env = terrain::TerrainKind::kSinglePallet;
   ASSERT_TRUE(nlp::learned_refines_costly_projections(env));
@@ -205,7 +206,7 @@ TEST(ShippedWeightsTest, ACostlyProjectionIsRefinedWithTheCosts) {
   options.refine_above_cost = init.cost_threshold();
   nlp::Solver refine(f, options);
   Eigen::VectorXd x(f.num_variables());
-  for (const int index : {268, 0}) {
+  for (const int index : {160, 0}) {
     const Eigen::Vector3d task = sample_task(env, 3003, index);
     f.set_task(nlp::scenario_task(env, task, kCanonicalPallet));
     init.guess(task, kCanonicalPallet, x);
@@ -217,7 +218,7 @@ TEST(ShippedWeightsTest, ACostlyProjectionIsRefinedWithTheCosts) {
     EXPECT_LE(r.max_violation, 1e-4) << index;
     std::printf("task %d: projection cost %.3f after %d iterations; with refine_above_cost %.3f: cost %.3f after %d (%s)\n",
                 index, p.cost, p.iterations, init.cost_threshold(), r.cost, r.iterations, r.refined ? "refined" : "as projected");
-    if (index == 268) {
+    if (index == 160) {
       ASSERT_GT(p.cost, init.cost_threshold());
       EXPECT_TRUE(r.refined);
       EXPECT_GT(r.iterations, p.iterations);

@@ -103,7 +103,7 @@ struct SolverOptions {
   // units). Should they leave it infeasible, Ipopt goes on from the least violated of the points.
   // 0: Ipopt to the end. Near a feasible point each step squares the violation; Ipopt's own steps
   // there also move along the constraints towards the projection's optimum, which leaves a
-  // violation of the same order (1e-4..1e-3 for 2-3 iterations). stride train eval (shipped nets,
+  // violation of the same order (1e-4..1e-3 for 2-3 iterations). stride train eval (the nets of 42d8563,
   // --no-heuristic, 2 jobs), within 5 iterations without -> with: single pallet 93.7 -> 94.8 %
   // (seed 3003, 1000 tasks) and 96.0 -> 97.5 % (seed 1001, 200), double 94.0 -> 95.7 % and 95.5
   // -> 99.0 %, flat ground 88 -> 88 %; median iterations 4 -> 3 (single, flat), 4 (double);
