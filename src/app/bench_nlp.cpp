@@ -15,6 +15,7 @@
 #include "stride/app/cli.hpp"
 #include "stride/app/json.hpp"
 #include "stride/config/board.hpp"
+#include "stride/learn/eval_stats.hpp"
 #include "stride/nlp/formulation.hpp"
 #include "stride/nlp/scenario.hpp"
 #include "stride/nlp/solver.hpp"
@@ -127,11 +128,9 @@ int bench_nlp(const Args& args) {
           }
           solve_ms.push_back(s.solve_ms);
         }
-        std::sort(solve_ms.begin(), solve_ms.end());
-        const std::size_t n = solve_ms.size();
-        row.solve_ms = n % 2 ? solve_ms[n / 2] : 0.5 * (solve_ms[n / 2 - 1] + solve_ms[n / 2]);
-        row.solve_min_ms = solve_ms.front();
-        row.solve_max_ms = solve_ms.back();
+        row.solve_ms = learn::quantile(solve_ms, 0.5);
+        row.solve_min_ms = *std::min_element(solve_ms.begin(), solve_ms.end());
+        row.solve_max_ms = *std::max_element(solve_ms.begin(), solve_ms.end());
         rows.push_back(row);
       }
     }
