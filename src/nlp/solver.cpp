@@ -57,7 +57,8 @@ class QuietRusage {
 // A projection that may go on with the costs (SolverOptions::refine_above_cost): the Lagrangian's
 // Hessian is built for it, prepare() runs its Newton iteration, solve() refines costly plans.
 bool refines_projections(const SolverOptions& o, const Formulation& nlp) {
-  return o.project_only && std::isfinite(o.refine_above_cost) && nlp.spec().costs.any();
+  return o.project_only && !o.projection_to_convergence && std::isfinite(o.refine_above_cost) &&
+         nlp.spec().costs.any();
 }
 }  // namespace
 
@@ -548,7 +549,12 @@ Solver::Solver(Formulation& nlp, const SolverOptions& options)
   s.adapter = new Adapter(nlp, options.constraint_tol, options.max_iter);
   s.adapter->set_time_limit(options.time_limit_s);
   s.adapter->set_projection_scale(scale);
-  if (options.project_only && options.projection_correct_below > options.constraint_tol) {
+  if (options.projection_to_convergence && !options.project_only) {
+    throw std::invalid_argument("nlp: projection_to_convergence is set without project_only;"
+                                " allowed: with project_only (a projection run to convergence)");
+  }
+  if (options.project_only && !options.projection_to_convergence &&
+      options.projection_correct_below > options.constraint_tol) {
     s.correction = std::make_unique<FeasibilityStep>(nlp, s.adapter->x_scale());
     s.corrected.resize(nlp.num_variables());
     s.least_violated.resize(nlp.num_variables());
@@ -605,7 +611,9 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   a.start() = x0;
   const bool correcting = project && s.correction != nullptr &&
                           s.options.projection_correct_below > s.options.constraint_tol;
-  a.set_stop_when_feasible(project, correcting ? s.options.projection_correct_below : s.options.constraint_tol);
+  // (projection_to_convergence: neither the stop rule nor the steps; s.correction is null then.)
+  a.set_stop_when_feasible(project && !s.options.projection_to_convergence,
+                           correcting ? s.options.projection_correct_below : s.options.constraint_tol);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
   // small variable-bound pushes keep Ipopt from first moving it into the interior (measured on four
   // single-pallet tasks from learned guesses: 8-13 iterations instead of 12-14; adaptive mu with
@@ -757,7 +765,10 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   r.max_violation = s.nlp.max_violation(r.x.data());
   // (A projection that ends feasible is converged, its refinement's Newton run or a timeout
   // notwithstanding: the plan is the projected one or a cheaper feasible one; see below.)
-  if (project && r.ipopt_status == Ipopt::User_Requested_Stop &&
+  // (A projection run to convergence is converged only where Ipopt says so: its result is the
+  // objective's optimum, not just a feasible point.)
+  const bool stops_when_feasible = project && !s.options.projection_to_convergence;
+  if (stops_when_feasible && r.ipopt_status == Ipopt::User_Requested_Stop &&
       r.max_violation <= s.options.constraint_tol) {
     r.status = SolveStatus::kConverged;  // stopped at the first feasible iterate, as asked
   }
@@ -772,7 +783,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
     r.status = SolveStatus::kInfeasible;
   }
   if (r.status == SolveStatus::kMaxIter && r.max_violation <= s.options.constraint_tol &&
-      (!s.nlp.spec().costs.any() || project)) {
+      (!s.nlp.spec().costs.any() || stops_when_feasible)) {
     r.status = SolveStatus::kConverged;  // a feasibility problem is solved when it is feasible
   }
   // The exact route's Newton phase ended short of Ipopt's optimum (its iteration budget, or an

@@ -1,5 +1,6 @@
-// The Gauss-Newton step onto the constraints (feasibility_step.hpp) and the projections that end
-// with it (SolverOptions::projection_correct_below).
+// The Gauss-Newton step onto the constraints (feasibility_step.hpp), the projections that end
+// with it (SolverOptions::projection_correct_below), and the projection run to convergence
+// without it (SolverOptions::projection_to_convergence).
 #include "stride/nlp/feasibility_step.hpp"
 
 #include <gtest/gtest.h>
@@ -162,6 +163,55 @@ TEST(FeasibilityStepTest, ProjectionEndsWithStepsInFewerIterations) {
     refused(projection(bad), "projection_correct_below");
   }
   refused(projection(1e-2, 0), "projection_corrections");
+}
+
+// Run to convergence, a projection goes on past the first feasible iterate to the optimum of its
+// objective (the distance to the guess plus the costs, at stride train gen --mode proximal's
+// weights): Ipopt's own convergence, no Gauss-Newton steps and no refinement (even with a
+// refinement threshold every plan exceeds), and a plan cheaper than the first feasible one; the
+// dearer the costs against the distance, the cheaper (measured from this guess: 6.302 at the
+// first feasible iterate, 6.299 at weight 20, 5.656 at 200).
+TEST(FeasibilityStepTest, ProjectionToConvergenceMinimizesItsObjective) {
+  PalletPlan plan({-1.0, 0.3, 0.2});
+  const Eigen::VectorXd guess = plan.moved(1e-3, 3);
+  SolverOptions options = projection(1e-2);
+  options.projection_cost_weight = 20.0;
+  options.exact_hessian = true;
+  Solver first_feasible(plan.nlp, options);
+  const SolveResult stopped = first_feasible.solve(guess);
+  ASSERT_EQ(stopped.status, SolveStatus::kConverged);
+  options.projection_to_convergence = true;
+  options.refine_above_cost = 0.0;
+  const auto converged = [&](double cost_weight) {
+    options.projection_cost_weight = cost_weight;
+    Solver proximal(plan.nlp, options);
+    const SolveResult r = proximal.solve(guess);
+    EXPECT_EQ(r.status, SolveStatus::kConverged) << "ipopt " << r.ipopt_status << ", " << r.iterations << " iterations";
+    EXPECT_EQ(r.ipopt_status, 0) << cost_weight;  // Ipopt's Solve_Succeeded, not a stop when feasible
+    EXPECT_EQ(r.corrections, 0);
+    EXPECT_FALSE(r.refined);
+    EXPECT_LE(r.max_violation, options.constraint_tol);
+    return r;
+  };
+  const SolveResult at20 = converged(20.0);
+  EXPECT_GT(at20.iterations, stopped.iterations);
+  EXPECT_LT(at20.cost, stopped.cost);
+  const SolveResult at200 = converged(200.0);
+  EXPECT_LT(at200.cost, at20.cost - 0.3);
+  // Out of iterations it is not converged, though its iterate may be feasible: not the optimum.
+  options.projection_cost_weight = 20.0;
+  options.max_iter = stopped.iterations + 1;
+  Solver short_of_it(plan.nlp, options);
+  EXPECT_EQ(short_of_it.solve(guess).status, SolveStatus::kMaxIter);
+  // Without project_only the option means nothing: an error naming it.
+  SolverOptions costed;
+  costed.projection_to_convergence = true;
+  try {
+    Solver solver(plan.nlp, costed);
+    ADD_FAILURE() << "no error for projection_to_convergence without project_only";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("projection_to_convergence"), std::string::npos) << e.what();
+  }
 }
 
 // Steps that leave the iterate infeasible hand it back to Ipopt, which goes on to the tolerance

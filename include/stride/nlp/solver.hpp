@@ -113,6 +113,12 @@ struct SolverOptions {
   // and 3e-3 gave 94.1 and 94.4 % (single), 3e-2 and 1e-1 (3 steps) no more than 1e-2.
   double projection_correct_below = 1e-2;
   int projection_corrections = 2;
+  // With project_only: no stop at the first feasible iterate, no Gauss-Newton steps and no
+  // refinement; Ipopt minimizes the projection's objective (the distance to the guess plus
+  // projection_cost_weight times the costs) under the constraints to its tolerance or max_iter.
+  // Training targets that are cheaper than the guess's projection and stay near the guess
+  // (stride train gen --mode proximal, which takes the exact Hessian for it: weights/README.md).
+  bool projection_to_convergence = false;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
   // factors as extra rows and columns of the one sparse factorization, one back-solve per step);
   // false, Ipopt's default "sherman-morrison" (a factorization of the diagonal part and 2 x
