@@ -106,6 +106,12 @@ struct GenConfig {
   std::string weights;  // empty: heuristic; "embedded" or a file: learned
   std::uint64_t weights_hash = 0;  // of the weights' bytes (set by run_gen)
   bool project = false; // solve mode: project the guess onto the constraints only
+  // With project: run the projection's objective to convergence (SolverOptions::
+  // projection_to_convergence, the exact Hessian) instead of stopping at the first feasible iterate.
+  bool proximal = false;
+  // Learned: solve only the tasks whose guess costs more than this (the others are skipped, and
+  // checked again on a resume: a guess takes microseconds). -infinity: every task.
+  double guess_cost_above = -std::numeric_limits<double>::infinity();
   double proximity = 10.0;        // project mode: weight of the distance to the guess
   double projection_cost = 0.3;   // project mode: weight of the costs beside the distance
   // project mode, learned: SolverOptions::refine_above_cost (infinity: never; eval's
@@ -123,8 +129,12 @@ struct GenConfig {
       std::snprintf(b, sizeof b, "learned:%016llx", static_cast<unsigned long long>(weights_hash));
       t = b;
     }
-    std::snprintf(b, sizeof b, "/project:%g,%g", proximity, projection_cost);
+    std::snprintf(b, sizeof b, "/%s:%g,%g", proximal ? "proximal" : "project", proximity, projection_cost);
     t += project ? b : "/full";
+    if (std::isfinite(guess_cost_above)) {
+      std::snprintf(b, sizeof b, "/cost>%.4g", guess_cost_above);  // which tasks (exact: in the hash)
+      t += b;
+    }
     if (project && std::isfinite(refine_above_cost)) {
       std::snprintf(b, sizeof b, "/refine:%.4g", refine_above_cost);  // exact: in the hash
       t += b;
@@ -135,7 +145,11 @@ struct GenConfig {
 };
 
 // The Hessian of a costed solve as stride plan takes it (nlp::costed_solve_uses_exact_hessian).
-bool exact_hessian_for(const GenConfig& c) { return !c.project && nlp::costed_solve_uses_exact_hessian(c.env); }
+// A proximal projection takes the exact Hessian (Newton steps converge on its objective; L-BFGS's
+// iterates crawl there).
+bool exact_hessian_for(const GenConfig& c) {
+  return c.proximal || (!c.project && nlp::costed_solve_uses_exact_hessian(c.env));
+}
 
 // A projection's variable scaling as stride plan takes it; what gen_worker sets and the hash mixes.
 std::array<double, nlp::kNumCategories> projection_scale_for(const GenConfig& c) {
@@ -177,6 +191,8 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
   if (c.project && std::isfinite(c.refine_above_cost)) {
     h = learn::fnv1a(&c.refine_above_cost, sizeof(double), h);
   }
+  // The tasks selected by their guess's cost (gen's --guess-cost-above).
+  if (std::isfinite(c.guess_cost_above)) h = learn::fnv1a(&c.guess_cost_above, sizeof(double), h);
   return h == 0 ? 1 : h;
 }
 
@@ -222,6 +238,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     nlp::SolverOptions options;
     options.max_iter = c.iters;
     options.project_only = c.project;
+    options.projection_to_convergence = c.proximal;
     options.proximity_weight = c.proximity;
     options.projection_cost_weight = c.projection_cost;
     if (c.project && learned) options.refine_above_cost = c.refine_above_cost;
@@ -242,6 +259,11 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
         p.nlp.heuristic(x0);
       }
       rec.init_ms = (core::now_ns() - t0) / 1e6;
+      if (learned && !(p.nlp.cost(x0.data()) > c.guess_cost_above)) {
+        const char skipped = 's';  // no record: not a target this run asked for
+        if (::write(fd, &skipped, 1) != 1) break;
+        continue;
+      }
       const nlp::SolveResult& r = solver.solve(x0);
       rec.status = static_cast<int>(r.status);
       rec.iterations = r.iterations;
@@ -359,12 +381,16 @@ std::int64_t run_gen(const GenConfig& config) {
     const int filled = static_cast<int>(frac * width);
     std::string bar(filled, '=');
     if (filled < width) bar += '>' + std::string(width - filled - 1, ' ');
+    char skipped[80] = "";
+    if (std::isfinite(c.guess_cost_above)) {
+      std::snprintf(skipped, sizeof skipped, ", skipped %d (guess cost <= %g)", counts['s'], c.guess_cost_above);
+    }
     std::fprintf(stderr, "%s%s [%s] %lld/%lld %3.0f%%  %.2f tasks/s  %s %s  converged %d, max_iter %d, "
-                 "infeasible %d, error %d%s",
+                 "infeasible %d, error %d%s%s",
                  tty ? "\r" : "", label.c_str(), bar.c_str(), static_cast<long long>(already + solved),
                  static_cast<long long>(mine), 100 * frac, rate, final ? "took" : "ETA",
                  format_duration(final ? el : eta).c_str(), counts['c'], counts['m'], counts['i'],
-                 counts['e'], tty && !final ? "" : "\n");
+                 counts['e'], skipped, tty && !final ? "" : "\n");
   };
   std::int64_t last_print = 0;
   while (true) {
@@ -536,8 +562,15 @@ double run_fit(const FitConfig& c) {
   std::FILE* f = std::fopen((c.out + ".txt").c_str(), "w");
   if (!f) throw std::runtime_error("cannot write " + c.out + ".txt");
   std::string hidden, drops;
-  for (int s : c.options.hidden) hidden += (hidden.empty() ? "" : ",") + std::to_string(s);
-  for (int e : report.drop_epochs) drops += (drops.empty() ? "" : ",") + std::to_string(e);
+  // (Appending the comma on its own: GCC 12's -Wrestrict misreads `(cond ? "" : ",") + string`.)
+  for (int s : c.options.hidden) {
+    if (!hidden.empty()) hidden += ',';
+    hidden += std::to_string(s);
+  }
+  for (int e : report.drop_epochs) {
+    if (!drops.empty()) drops += ',';
+    drops += std::to_string(e);
+  }
   std::fprintf(f,
                "# stride train fit report for %s (read by stride train eval: cost_threshold)\n"
                "env %s\ncost_threshold %.17g\nautomatic_threshold %.17g\noutcomes %zu\nconverged %d\nkept %zu\n"
@@ -599,7 +632,13 @@ GenConfig gen_config(const Args& args) {
   if (args.get_choice("init", {"heuristic", "learned"}) == "learned") {
     c.weights = args.has("weights") ? args.get("weights") : "embedded";
   }
-  c.project = args.get_choice("mode", {"full", "project"}) == "project";
+  const std::string mode = args.get_choice("mode", {"full", "project", "proximal"});
+  c.project = mode != "full";
+  c.proximal = mode == "proximal";
+  if (args.has("guess-cost-above")) {
+    if (c.weights.empty()) throw UsageError("--guess-cost-above selects tasks by the learned guess: give --init learned");
+    c.guess_cost_above = args.get_double("guess-cost-above", -1e12, 1e12);
+  }
   c.proximity = args.get_double("proximity", 0.0, 1e6);
   c.projection_cost = args.get_double("projection-cost", 0.0, 1e6);
   c.pallet = parse_pallet(args);
@@ -620,9 +659,12 @@ int train_gen(int argc, char** argv) {
       .option("seed", "S", "task seed (held-out tasks: another seed)", "1")
       .option("init", "INIT", "heuristic or learned", "heuristic")
       .option("weights", "FILE", "learned: weights file (default: the embedded ones)")
-      .option("mode", "MODE", "full (feasibility, costs, polish) or project (stop when feasible)", "full")
-      .option("proximity", "W", "project: weight of the distance to the guess", "10")
-      .option("projection-cost", "W", "project: weight of the costs beside the distance to the guess", "0.3")
+      .option("mode", "MODE",
+              "full (feasibility, costs, polish), project (stop when feasible) or proximal (the "
+              "projection's objective to convergence)", "full")
+      .option("proximity", "W", "project, proximal: weight of the distance to the guess", "10")
+      .option("projection-cost", "W", "project, proximal: weight of the costs beside the distance to the guess", "0.3")
+      .option("guess-cost-above", "C", "learned: solve only the tasks whose guess costs more than C")
       .option("iters", "N", "iteration limit per task", "100")
       .option("shard", "K/N", "this machine's shard", "0/1")
       .option("pallet", "X,Y,YAW", "pallet pose (training data: the canonical 0,0,0)", "0,0,0")

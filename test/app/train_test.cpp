@@ -3,10 +3,15 @@
 // and merge, fit, export, and stride plan from the fitted weights; and the errors for bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <functional>
 #include <set>
 
+#include "stride/config/board.hpp"
 #include "stride/learn/dataset.hpp"
+#include "stride/learn/initializer.hpp"
+#include "stride/nlp/scenario.hpp"
 #include "stride_cli.hpp"
 
 namespace {
@@ -182,6 +187,61 @@ TEST(TrainTest, CycleRunsAlgorithmOneAndResumes) {
   fs::remove_all(dir);
 }
 
+// The fine-tuning targets of the shipped single-pallet net (weights/README.md): only the tasks
+// whose learned guess costs more than a limit, each solved to the optimum of the projection's
+// objective (Ipopt converged, not stopped at the first feasible iterate). A rerun solves nothing
+// again and adds nothing; another limit is another run.
+TEST(TrainTest, GenProximalSolvesOnlyTheCostlyGuessesToConvergence) {
+  using stride::terrain::TerrainKind;
+  const std::string dir = temp_dir("proximal");
+  const TerrainKind env = TerrainKind::kSinglePallet;
+  const stride::terrain::HeightMap map(env, stride::learn::kCanonicalPallet);
+  stride::nlp::Formulation nlp(
+      stride::nlp::scenario_spec(env, true),
+      stride::nlp::robot_params_from_board(stride::config::load_board(std::string(STRIDE_SOURCE_DIR) + "/boards/anymal_c")),
+      map);
+  stride::learn::LearnedInitializer init = stride::learn::LearnedInitializer::embedded(nlp);
+  constexpr int kTasks = 16, kCostly = 3;
+  std::vector<std::pair<double, std::int64_t>> cost;  // the guesses' costs, task by task
+  Eigen::VectorXd x(nlp.num_variables());
+  for (std::int64_t i = 0; i < kTasks; ++i) {
+    const Eigen::Vector3d task = stride::learn::sample_task(env, 43, i);
+    nlp.set_task(stride::nlp::scenario_task(env, task, stride::learn::kCanonicalPallet));
+    init.guess(task, stride::learn::kCanonicalPallet, x);
+    cost.emplace_back(nlp.cost(x.data()), i);
+  }
+  std::sort(cost.begin(), cost.end(), std::greater<>());
+  const double limit = 0.5 * (cost[kCostly - 1].first + cost[kCostly].first);
+  std::set<std::int64_t> costly;
+  for (int k = 0; k < kCostly; ++k) costly.insert(cost[k].second);
+  char c[32];
+  std::snprintf(c, sizeof c, "%.17g", limit);
+  const std::string cmd = "train gen --env single_pallet --init learned --mode proximal --projection-cost 20 --seed 43 "
+                          "--tasks 16 --jobs 2 --guess-cost-above " + std::string(c) + " --out " + dir;
+  const Output o = run_stride(cmd);
+  ASSERT_EQ(o.exit_code, 0) << o.out;
+  EXPECT_NE(o.out.find("converged 3, max_iter 0, infeasible 0, error 0, skipped 13"), std::string::npos) << o.out;
+  std::vector<stride::learn::Record> recs = records(dir);
+  EXPECT_EQ(indices(recs), costly);
+  for (const auto& r : recs) {
+    EXPECT_EQ(r.status, 0) << r.index;
+    EXPECT_LE(r.max_violation, 1e-4) << r.index;
+    const auto guess = std::find_if(cost.begin(), cost.end(), [&](const auto& e) { return e.second == r.index; });
+    ASSERT_NE(guess, cost.end());
+    EXPECT_LT(r.cost, guess->first) << r.index;  // a cheaper plan than the guess
+  }
+  const Output again = run_stride(cmd);
+  ASSERT_EQ(again.exit_code, 0) << again.out;
+  EXPECT_NE(again.out.find("16/16"), std::string::npos) << again.out;
+  EXPECT_NE(again.out.find("converged 0, max_iter 0, infeasible 0, error 0, skipped 13"), std::string::npos) << again.out;
+  EXPECT_EQ(records(dir).size(), recs.size());
+  const Output other = run_stride("train gen --env single_pallet --init learned --mode proximal --projection-cost 20 "
+                                  "--seed 43 --tasks 16 --jobs 2 --guess-cost-above 1 --out " + dir);
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_NE(other.out.find("another run"), std::string::npos) << other.out;
+  fs::remove_all(dir);
+}
+
 TEST(TrainTest, BadInputGivesClearErrors) {
   const std::string dir = temp_dir("errors");
   Output o = run_stride(kGen + "--tasks 2 --shard 3/2 --out " + dir);
@@ -194,7 +254,11 @@ TEST(TrainTest, BadInputGivesClearErrors) {
   EXPECT_EQ(o.exit_code, 2);
   o = run_stride("train gen --env flat --mode fast --out " + dir);  // a choice names the allowed ones
   EXPECT_EQ(o.exit_code, 2);
-  EXPECT_NE(o.out.find("--mode 'fast': expected one of: full, project"), std::string::npos) << o.out;
+  EXPECT_NE(o.out.find("--mode 'fast': expected one of: full, project, proximal"), std::string::npos) << o.out;
+  o = run_stride("train gen --env flat --mode proximal --guess-cost-above 5 --out " + dir);
+  EXPECT_EQ(o.exit_code, 2);  // the selection is by the learned guess's cost
+  EXPECT_NE(o.out.find("--guess-cost-above selects tasks by the learned guess: give --init learned"),
+            std::string::npos) << o.out;
   o = run_stride("plan --env flat --task -1,0,0 --low-rank dense");
   EXPECT_EQ(o.exit_code, 2);
   EXPECT_NE(o.out.find("--low-rank 'dense': expected one of: extended, sherman-morrison"), std::string::npos) << o.out;
