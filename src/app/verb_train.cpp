@@ -135,7 +135,7 @@ struct GenConfig {
       std::snprintf(b, sizeof b, "/cost>%.4g", guess_cost_above);  // which tasks (exact: in the hash)
       t += b;
     }
-    if (project && std::isfinite(refine_above_cost)) {
+    if (project && !proximal && std::isfinite(refine_above_cost)) {
       std::snprintf(b, sizeof b, "/refine:%.4g", refine_above_cost);  // exact: in the hash
       t += b;
     }
@@ -188,11 +188,16 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
     h = learn::fnv1a(&mu, sizeof mu, h);
   }
   // A projection continued with the costs when its plan costs more (eval's --refine-above).
-  if (c.project && std::isfinite(c.refine_above_cost)) {
+  if (c.project && !c.proximal && std::isfinite(c.refine_above_cost)) {
     h = learn::fnv1a(&c.refine_above_cost, sizeof(double), h);
   }
-  // The tasks selected by their guess's cost (gen's --guess-cost-above).
+  // The tasks selected by their guess's cost (gen's --guess-cost-above), and a projection run to
+  // convergence (--mode proximal; the init tag says so too).
   if (std::isfinite(c.guess_cost_above)) h = learn::fnv1a(&c.guess_cost_above, sizeof(double), h);
+  if (c.proximal) {
+    const double proximal = 1.0;
+    h = learn::fnv1a(&proximal, sizeof proximal, h);
+  }
   return h == 0 ? 1 : h;
 }
 
@@ -241,7 +246,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     options.projection_to_convergence = c.proximal;
     options.proximity_weight = c.proximity;
     options.projection_cost_weight = c.projection_cost;
-    if (c.project && learned) options.refine_above_cost = c.refine_above_cost;
+    if (c.project && !c.proximal && learned) options.refine_above_cost = c.refine_above_cost;
     options.exact_hessian = exact_hessian_for(c);
     options.projection_scale = projection_scale_for(c);
     nlp::Solver solver(p.nlp, options);
@@ -259,7 +264,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
         p.nlp.heuristic(x0);
       }
       rec.init_ms = (core::now_ns() - t0) / 1e6;
-      if (learned && !(p.nlp.cost(x0.data()) > c.guess_cost_above)) {
+      if (learned && std::isfinite(c.guess_cost_above) && !(p.nlp.cost(x0.data()) > c.guess_cost_above)) {
         const char skipped = 's';  // no record: not a target this run asked for
         if (::write(fd, &skipped, 1) != 1) break;
         continue;
@@ -304,7 +309,8 @@ std::string format_duration(double s) {
   return b;
 }
 
-// Runs (or resumes) a gen: returns the number of tasks solved now. Throws on a worker failure.
+// Runs (or resumes) a gen: returns the number of tasks solved now (not those skipped by
+// guess_cost_above). Throws on a worker failure.
 std::int64_t run_gen(const GenConfig& config) {
   GenConfig c = config;
   make_dirs(c.out);
@@ -314,6 +320,10 @@ std::int64_t run_gen(const GenConfig& config) {
     c.weights_hash = weights_hash(c.weights, p.spec);
   }
   const learn::DatasetHeader header = header_for(c, p.nlp);
+  if (header.init.size() > 63) {  // the dataset header's field; refused here, not in every worker
+    throw UsageError("the run's init tag '" + header.init + "' is longer than the 63 characters a dataset "
+                     "header holds: give --proximity, --projection-cost and --guess-cost-above shorter values");
+  }
   // Finished tasks: every record of this run already in the directory.
   std::set<std::int64_t> done;
   for (const std::string& f : learn::dataset_files(c.out)) {
@@ -398,7 +408,7 @@ std::int64_t run_gen(const GenConfig& config) {
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) break;
     for (ssize_t k = 0; k < n; ++k) ++counts[buf[k]];
-    solved += n;
+    solved += n;  // (skipped ones too: the rate and ETA are of the tasks gone through)
     const std::int64_t now = core::now_ns();
     if (tty || now - last_print > 10'000'000'000LL) {
       show(false);
@@ -414,7 +424,7 @@ std::int64_t run_gen(const GenConfig& config) {
   }
   show(true);
   if (failed) throw std::runtime_error("a gen worker failed (see above); finished tasks are kept in " + c.out);
-  return solved;
+  return solved - counts['s'];
 }
 
 std::vector<learn::Record> read_all(const std::vector<std::string>& paths, learn::DatasetHeader* header) {
@@ -664,7 +674,9 @@ int train_gen(int argc, char** argv) {
               "projection's objective to convergence)", "full")
       .option("proximity", "W", "project, proximal: weight of the distance to the guess", "10")
       .option("projection-cost", "W", "project, proximal: weight of the costs beside the distance to the guess", "0.3")
-      .option("guess-cost-above", "C", "learned: solve only the tasks whose guess costs more than C")
+      .option("guess-cost-above", "C",
+              "learned: solve only the tasks whose guess costs more than C (the others write no record "
+              "and are checked again on a resume)")
       .option("iters", "N", "iteration limit per task", "100")
       .option("shard", "K/N", "this machine's shard", "0/1")
       .option("pallet", "X,Y,YAW", "pallet pose (training data: the canonical 0,0,0)", "0,0,0")

@@ -783,7 +783,7 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
     r.status = SolveStatus::kInfeasible;
   }
   if (r.status == SolveStatus::kMaxIter && r.max_violation <= s.options.constraint_tol &&
-      (!s.nlp.spec().costs.any() || stops_when_feasible)) {
+      ((!project && !s.nlp.spec().costs.any()) || stops_when_feasible)) {
     r.status = SolveStatus::kConverged;  // a feasibility problem is solved when it is feasible
   }
   // The exact route's Newton phase ended short of Ipopt's optimum (its iteration budget, or an

@@ -125,7 +125,9 @@ TEST(FeasibilityStepTest, InequalityRowsPastEitherBoundReturnToIt) {
   for (const int i : below) worst_after = std::max(worst_after, gl[i] - g[i]);
   for (const int i : above) worst_after = std::max(worst_after, g[i] - gu[i]);
   EXPECT_LT(worst_after, 1e-2 * worst_before) << below.size() << " rows below, " << above.size() << " above";
-  for (const int i : below) EXPECT_LT(g[i], gu[i]) << i;  // not pushed to the other bound
+  // Each on the bound it was past, not pushed to the other one.
+  for (const int i : below) EXPECT_NEAR(g[i], gl[i], 1e-2 * worst_before) << i;
+  for (const int i : above) EXPECT_NEAR(g[i], gu[i], 1e-2 * worst_before) << i;
 }
 
 // The move is the smallest in the metric: pricing one category ten times higher, the step moves
@@ -200,7 +202,7 @@ TEST(FeasibilityStepTest, ProjectionEndsWithStepsInFewerIterations) {
 // weights): Ipopt's own convergence, no Gauss-Newton steps and no refinement (even with a
 // refinement threshold every plan exceeds), and a plan cheaper than the first feasible one; the
 // dearer the costs against the distance, the cheaper (measured from this guess: 6.302 at the
-// first feasible iterate, 6.299 at weight 20, 5.656 at 200).
+// first feasible iterate, 6.299 at weight 20, 5.656 at 200: the distance holds it at 20).
 TEST(FeasibilityStepTest, ProjectionToConvergenceMinimizesItsObjective) {
   PalletPlan plan({-1.0, 0.3, 0.2});
   const Eigen::VectorXd guess = plan.moved(1e-3, 3);
@@ -225,14 +227,20 @@ TEST(FeasibilityStepTest, ProjectionToConvergenceMinimizesItsObjective) {
   };
   const SolveResult at20 = converged(20.0);
   EXPECT_GT(at20.iterations, stopped.iterations);
-  EXPECT_LT(at20.cost, stopped.cost);
   const SolveResult at200 = converged(200.0);
   EXPECT_LT(at200.cost, at20.cost - 0.3);
-  // Out of iterations it is not converged, though its iterate may be feasible: not the optimum.
+  EXPECT_LT(at200.cost, stopped.cost - 0.3);
+  // Out of iterations on a feasible iterate short of the optimum: max_iter, not converged (the
+  // same run cut at the first feasible iterate after the stop rule's).
+  int cut = stopped.iterations + 1;
+  while (cut < at20.iterations && !(at20.trace_violation[cut] <= options.constraint_tol)) ++cut;
+  ASSERT_LT(cut, at20.iterations);
   options.projection_cost_weight = 20.0;
-  options.max_iter = stopped.iterations + 1;
+  options.max_iter = cut;
   Solver short_of_it(plan.nlp, options);
-  EXPECT_EQ(short_of_it.solve(guess).status, SolveStatus::kMaxIter);
+  const SolveResult& cut_short = short_of_it.solve(guess);
+  ASSERT_LE(cut_short.max_violation, options.constraint_tol);
+  EXPECT_EQ(cut_short.status, SolveStatus::kMaxIter);
   // Without project_only the option means nothing: an error naming it.
   SolverOptions costed;
   costed.projection_to_convergence = true;

@@ -116,7 +116,7 @@ struct SolverOptions {
   // With project_only: no stop at the first feasible iterate, no Gauss-Newton steps and no
   // refinement; Ipopt minimizes the projection's objective (the distance to the guess plus
   // projection_cost_weight times the costs) under the constraints to its tolerance or max_iter.
-  // Training targets that are cheaper than the guess's projection and stay near the guess
+  // Training targets, usually cheaper than the guess's projection, that stay near the guess
   // (stride train gen --mode proximal, which takes the exact Hessian for it: weights/README.md).
   bool projection_to_convergence = false;
   // How Ipopt solves the KKT system with the L-BFGS Hessian: true, "extended" (the low-rank
