@@ -64,13 +64,17 @@ JsonWriter& JsonWriter::end_array() {
 }
 JsonWriter& JsonWriter::key(const std::string& k) {
   separator();
-  out_ += "\"" + json_escape(k) + "\": ";
+  out_ += '"';  // (piecewise: GCC 12's -Wrestrict misreads "..." + string here)
+  out_ += json_escape(k);
+  out_ += "\": ";
   after_key_ = true;
   return *this;
 }
 JsonWriter& JsonWriter::value(const std::string& v) {
   separator();
-  out_ += "\"" + json_escape(v) + "\"";
+  out_ += '"';
+  out_ += json_escape(v);
+  out_ += '"';
   return *this;
 }
 JsonWriter& JsonWriter::value(double v) {

@@ -137,7 +137,9 @@ TEST_F(JointIoTest, SilentDriveIsLatchedAndItsStateInvalidated) {
   EXPECT_TRUE(io.faulted()[silent]);
   EXPECT_FALSE(io.state().valid[silent]);
   for (int j = 0; j < core::kNumJoints; ++j) {
-    if (j != silent) EXPECT_FALSE(io.faulted()[j]) << board_.joints[j].name;
+    if (j != silent) {
+      EXPECT_FALSE(io.faulted()[j]) << board_.joints[j].name;
+    }
   }
 }
 

@@ -189,7 +189,9 @@ TEST(WbcScenarioTest, TrotsInPlaceForTenSecondsWithinThreeCentimetres) {
       (state == "WBC" ? seen[leg] : outside).insert(phase);
       // The planned contact force: the foot's share of the weight in stance, none in swing.
       const double fz = std::stod(cells[first_phase + 4 + 3 * leg + 2]);
-      if (phase == "swing") EXPECT_EQ(fz, 0.0) << line;
+      if (phase == "swing") {
+        EXPECT_EQ(fz, 0.0) << line;
+      }
       if (phase == "stance" && state == "WBC") max_fz[leg] = std::max(max_fz[leg], fz);
     }
   }

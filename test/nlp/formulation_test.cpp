@@ -224,7 +224,9 @@ TEST(FormulationTest, EaseIntoFixedBaseStatesFadesAnOffsetInsteadOfJumping) {
   const Eigen::VectorXd clamped_only = clamp(off), clamped_eased = clamp(eased);
   // The clamp moves only the fixed states themselves.
   for (int i = 0; i < x.size(); ++i) {
-    if (clamped_eased[i] != eased[i]) EXPECT_EQ(nlp.x_lower()[i], nlp.x_upper()[i]) << i;
+    if (clamped_eased[i] != eased[i]) {
+      EXPECT_EQ(nlp.x_lower()[i], nlp.x_upper()[i]) << i;
+    }
   }
   int angular = -1;
   for (int t = 0; t < nlp.num_cost_terms(); ++t) {

@@ -297,7 +297,8 @@ testing::IpoptQpSolver* QpSolverTest::ipopt_ = nullptr;
 DenseQp simplex_projection() {
   DenseQp qp;
   qp.H = MatrixXd::Identity(3, 3);
-  qp.g = -Eigen::Vector3d(1.0, 0.5, -1.0);
+  qp.g.resize(3);
+  qp.g << -1.0, -0.5, 1.0;  // -a (a VectorXd filled in place: GCC 12 misreads a Vector3d's copy)
   qp.CE = MatrixXd::Ones(1, 3);
   qp.ce0 = VectorXd::Constant(1, -1.0);
   qp.CI = MatrixXd::Identity(3, 3);
