@@ -111,7 +111,8 @@ std::string make_log_dir(const std::string& root, const std::string& scenario) {
   gmtime_r(&now, &tm);
   std::strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &tm);
   for (int n = 0; n < 10000; ++n) {
-    std::string dir = root + "/" + scenario + "-" + stamp + (n ? "-" + std::to_string(n) : "");
+    std::string dir = root + "/" + scenario + "-" + stamp;
+    if (n > 0) dir += '-' + std::to_string(n);  // (not "-" + ...: GCC 12's -Wrestrict misreads it)
     if (::mkdir(dir.c_str(), 0755) == 0) return dir;
     if (errno != EEXIST) {
       throw std::runtime_error("cannot create log directory " + dir + ": " + std::strerror(errno));
