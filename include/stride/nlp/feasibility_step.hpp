@@ -8,7 +8,9 @@
 // Which rows: every equality row, and each inequality row that x violates, its target the bound it
 // violates; an inequality row inside its bounds is left free (its row of the system is zeroed). The
 // variables Formulation fixes (lower bound = upper bound) do not move; the others are clamped to
-// their bounds after the step.
+// their bounds after the step. (A clamped variable is not held at its bound in a next step's
+// system; measured, no step clamped any: 2953 steps of the projections of 1000 held-out tasks per
+// environment, seed 3003, stride train eval with the shipped nets.)
 //
 // The step solves the quasi-definite system [I A'; A -eps I] [dx; y] = [0; r] in scaled units
 // (dx = diag(x_scale) times the move, A and r = diag(g_scale) times the Jacobian over x_scale
