@@ -289,6 +289,7 @@ int run(const Args& args) {
   wbc::WbcParams wbc_params;
   for (int j = 0; j < core::kNumJoints; ++j) {
     wbc_params.torque_limit[j] = board.joints[j].torque_limit_nm;
+    wbc_params.swing_velocity_limit[j] = board.joints[j].velocity_limit_rad_s;
   }
   WbcBehaviour behaviour(model, wbc_params, motion);
 

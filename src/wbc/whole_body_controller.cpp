@@ -140,7 +140,13 @@ const WbcOutput& WholeBodyController::update(const model::ConfigVector& q,
   }
   const int n = model::kNv + 3 * nc;
   const int m1 = 6 + 3 * nc;
-  const int mi = 2 * model::kNj + 6 * nc;
+  // The swing legs' joint-speed rows (finite limits only) follow the stance feet's.
+  int speed_rows = 0;
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    if (ref.stance[leg]) continue;
+    for (int joint : model_.leg_joints[leg]) speed_rows += std::isfinite(params_.swing_velocity_limit[joint]) ? 2 : 0;
+  }
+  const int mi = 2 * model::kNj + 6 * nc + speed_rows;
   out_.stance_feet = nc;
 
   // Level 1: equations of motion (base rows) and stance feet at rest; torque and force bounds.
@@ -192,6 +198,22 @@ const WbcOutput& WholeBodyController::update(const model::ConfigVector& q,
       w.ci(r + 2 + 2 * axis, c + axis) = -1.0;
       w.ci(r + 3 + 2 * axis, c + 2) = mu;
       w.ci(r + 3 + 2 * axis, c + axis) = 1.0;
+    }
+  }
+
+  // qd + horizon qdd within +-limit, for a swing leg's joints: -horizon qdd + limit - qd >= 0
+  // and horizon qdd + limit + qd >= 0.
+  const double horizon = params_.velocity_horizon_s;
+  for (int leg = 0, row = 2 * model::kNj + 6 * nc; leg < model::kNumFeet; ++leg) {
+    if (ref.stance[leg]) continue;
+    for (int joint : model_.leg_joints[leg]) {
+      const double limit = params_.swing_velocity_limit[joint];
+      if (!std::isfinite(limit)) continue;
+      const double qd = v[6 + joint];
+      w.ci(row, 6 + joint) = -horizon;
+      w.ci0[row++] = limit - qd;
+      w.ci(row, 6 + joint) = horizon;
+      w.ci0[row++] = limit + qd;
     }
   }
 

@@ -194,6 +194,54 @@ TEST_F(WbcTest, BindingTorqueLimitsHoldAcrossTheLevels) {
   EXPECT_LT(out.qdd[2], 3.0) << "the task gives way to the limits";
 }
 
+// A swing foot asked to move as its knee at 16 rad/s would move it, the knee already at 9 rad/s:
+// without a bound the level-2 task drives the knee past 12 rad/s within the horizon; with swing_velocity_limit 10
+// every swing joint's qd + horizon qdd stays within it (the task gives way), a joint already past
+// the limit is brought back.
+TEST_F(WbcTest, SwingJointSpeedsStayWithinTheirLimit) {
+  const model::ConfigVector q = standing();
+  model::TangentVector v = model::TangentVector::Zero();
+  WbcReference ref = hold(q);
+  ref.stance = {true, false, false, true};
+  model::Data d(*model_);
+  model::foot_jacobians(*model_, d, q);
+  const int knee = model_->leg_joints[1][2];
+  v[6 + knee] = 9.0;
+  // The reference: the foot moving as the knee at 16 rad/s would move it, and ahead of it.
+  const Eigen::Vector3d per_knee_speed = d.foot_jacobian[1].col(6 + knee);
+  ref.foot_velocity[1] = 16.0 * per_knee_speed;
+  ref.foot_position[1] = d.foot_position[1] + 0.05 * ref.foot_velocity[1];
+  ref.foot_position[2] = d.foot_position[2];
+  const auto predicted = [&](const WbcOutput& out, int joint, double horizon) {
+    return v[6 + joint] + horizon * out.qdd[6 + joint];
+  };
+  WbcParams free_params;
+  WholeBodyController unbounded(*model_, free_params);
+  const WbcOutput free_out = unbounded.update(q, v, ref);
+  ASSERT_TRUE(free_out.ok());
+  double fastest = 0.0;
+  for (int leg : {1, 2}) {
+    for (int joint : model_->leg_joints[leg]) fastest = std::max(fastest, std::abs(predicted(free_out, joint, 0.02)));
+  }
+  ASSERT_GT(fastest, 12.0) << "the case must ask for more than the limit";
+  WbcParams params;
+  params.swing_velocity_limit = model::JointVector::Constant(10.0);
+  WholeBodyController bounded(*model_, params);
+  const WbcOutput& out = bounded.update(q, v, ref);
+  ASSERT_TRUE(out.ok()) << to_string(out.level[0]) << " " << to_string(out.level[1]) << " " << to_string(out.level[2]);
+  EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
+  for (int leg : {1, 2}) {
+    for (int joint : model_->leg_joints[leg]) {
+      EXPECT_LE(std::abs(predicted(out, joint, params.velocity_horizon_s)), 10.0 + 1e-6) << joint;
+    }
+  }
+  // Past the limit already (12 rad/s): brought back within the horizon.
+  v[6 + knee] = 12.0;
+  const WbcOutput& back = bounded.update(q, v, ref);
+  ASSERT_TRUE(back.ok());
+  EXPECT_LE(predicted(back, knee, params.velocity_horizon_s), 10.0 + 1e-6);
+}
+
 TEST_F(WbcTest, UpdateDoesNotAllocate) {
   ASSERT_TRUE(core::allocation_hooks_linked());
   WholeBodyController wbc(*model_, WbcParams{});

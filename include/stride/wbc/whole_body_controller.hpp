@@ -4,7 +4,7 @@
 // the levels below, so a lower level can never buy its objective with an infeasible torque or
 // force.
 //   1. floating-base equations of motion, stance feet do not accelerate; torque limits, friction
-//      pyramid and unilateral normal force;
+//      pyramid and unilateral normal force; swing legs' joint speeds (swing_velocity_limit);
 //   2. base linear and angular acceleration (PD on the reference plus its feed-forward) and
 //      swing-foot acceleration;
 //   3. contact forces toward the reference forces (or toward small forces when there are none).
@@ -14,6 +14,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 
 #include "stride/model/data.hpp"
@@ -24,7 +25,9 @@ namespace stride::wbc {
 inline constexpr int kMaxStance = 4;
 inline constexpr int kMaxVars = model::kNv + 3 * kMaxStance;                    // 30
 inline constexpr int kMaxEq1 = 6 + 3 * kMaxStance;                              // 18
-inline constexpr int kMaxIneq = 2 * model::kNj + 6 * kMaxStance;  // 48: torque bounds, fz bounds, pyramid
+// 48: torque bounds, then per foot either its stance rows (fz bounds, pyramid) or, in swing, its
+// three joints' speed bounds (6 rows either way).
+inline constexpr int kMaxIneq = 2 * model::kNj + 6 * kMaxStance;
 inline constexpr int kNullDim = model::kNj;  // dimension left after level 1: always 12
 
 // Eigen's fixed-size vectors are not zeroed by value-initialization: an array of them is.
@@ -66,6 +69,15 @@ struct WbcParams {
   double min_normal_force = 5.0;   // N
   double max_normal_force = 500.0;  // N
   model::JointVector torque_limit = model::JointVector::Constant(40.0);
+  // A swing leg's joint speeds (rad/s): level 1 bounds each one's acceleration so that
+  // |qd + velocity_horizon_s qdd| stays within the limit (a joint past it is brought back within
+  // the horizon), and the swing-foot task below gives way: the foot lags its reference rather
+  // than the knee tripping the drive's velocity limit. Infinite: no bound. stride run takes the
+  // board's velocity_limit_rad_s. Stance legs move with the base and keep no bound here (a bound
+  // there would constrain the base's motion in level 1).
+  model::JointVector swing_velocity_limit =
+      model::JointVector::Constant(std::numeric_limits<double>::infinity());
+  double velocity_horizon_s = 0.02;
   double regularization = 1e-9;  // relative to each level's scale: keeps its QP strictly convex
   // Slipping: a stance foot faster than this (m/s) has its force bound lowered.
   double slip_velocity = 0.15;
