@@ -15,6 +15,7 @@
 #include "stride/core/rt_thread.hpp"
 #include "stride/model/algorithms.hpp"
 #include "stride/app/protocol_ranges.hpp"
+#include "stride/app/wbc_behaviour.hpp"
 #include "stride/can/protocol.hpp"
 #include "stride/wbc/whole_body_controller.hpp"
 #include "stride/learn/dataset.hpp"
@@ -142,8 +143,7 @@ int bench_wbc(const Args& args) {
   const int samples = static_cast<int>(args.get_int("samples", 100, 10'000'000));
   const core::RtResult rt = as_control_thread(board, !args.flag_set("json"));
 
-  wbc::WbcParams params;
-  for (int j = 0; j < model::kNj; ++j) params.torque_limit[j] = board.joints[j].torque_limit_nm;
+  const wbc::WbcParams params = wbc_params_for(board);
   wbc::WholeBodyController controller(model, params);
   const can::ProtocolRanges ranges = protocol_ranges(board.protocol);
   const model::ConfigVector q0 = model::nominal_standing_configuration(model, board);

@@ -286,12 +286,7 @@ int run(const Args& args) {
   can::CandumpWriter can_log(4 << 20);
   JointIo io(board, calib, *hw, &can_log);
   StandController controller(board, model);
-  wbc::WbcParams wbc_params;
-  for (int j = 0; j < core::kNumJoints; ++j) {
-    wbc_params.torque_limit[j] = board.joints[j].torque_limit_nm;
-    wbc_params.swing_velocity_limit[j] = board.joints[j].velocity_limit_rad_s;
-  }
-  WbcBehaviour behaviour(model, wbc_params, motion);
+  WbcBehaviour behaviour(model, wbc_params_for(board), motion);
 
   // The flat scenario plans before the loop starts (the planner thread's job once it exists):
   // TOWR formulation from the heuristic, then sampled at the control rate into a table.

@@ -45,6 +45,15 @@ Eigen::Vector3d hfe_position(const model::Model& model, const model::Data& data,
 
 }  // namespace
 
+wbc::WbcParams wbc_params_for(const config::Board& board) {
+  wbc::WbcParams params;
+  for (int j = 0; j < core::kNumJoints; ++j) {
+    params.torque_limit[j] = board.joints[j].torque_limit_nm;
+    params.swing_velocity_limit[j] = board.joints[j].velocity_limit_rad_s;
+  }
+  return params;
+}
+
 WbcBehaviour::WbcBehaviour(const model::Model& model, const wbc::WbcParams& wbc_params,
                            Motion motion, const WbcBehaviourParams& params)
     : model_(model),

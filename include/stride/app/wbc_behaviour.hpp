@@ -9,6 +9,7 @@
 #include <array>
 
 #include "stride/app/joint_io.hpp"
+#include "stride/config/board.hpp"
 #include "stride/estimator/base_state.hpp"
 #include "stride/model/model.hpp"
 #include "stride/wbc/whole_body_controller.hpp"
@@ -22,6 +23,10 @@ namespace stride::app {
 enum class Motion : std::uint8_t { kStand, kSway, kTrotInPlace, kPlan };
 
 class PlanTable;
+
+// The WBC's settings for a board: its joints' torque limits and, for the swing legs, velocity
+// limits (what stride run flashes and stride bench wbc measures).
+wbc::WbcParams wbc_params_for(const config::Board& board);
 
 struct WbcBehaviourParams {
   double joint_kp = 15.0, joint_kd = 1.0;  // the low PD around the integrated accelerations
