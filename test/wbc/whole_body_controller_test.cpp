@@ -244,7 +244,9 @@ TEST_F(WbcTest, SwingJointSpeedsStayWithinTheirLimit) {
 
 TEST_F(WbcTest, UpdateDoesNotAllocate) {
   ASSERT_TRUE(core::allocation_hooks_linked());
-  WholeBodyController wbc(*model_, WbcParams{});
+  WbcParams params;  // with every row kind in use: the swing legs' speed bounds too
+  params.swing_velocity_limit = model::JointVector::Constant(10.0);
+  WholeBodyController wbc(*model_, params);
   const model::ConfigVector q = standing();
   WbcReference ref = hold(q);
   core::AllocationScope scope;  // from the very first update: nothing is allocated lazily
