@@ -4,6 +4,8 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "stride/model/algorithms.hpp"
 #include "stride/model/geometry.hpp"
@@ -119,7 +121,16 @@ WholeBodyController::WholeBodyController(const model::Model& model, const WbcPar
     : model_(model),
       params_(params),
       data_(model),
-      ws_(std::make_unique<WbcWorkspace>(level_settings(params), level_settings(params))) {}
+      ws_(std::make_unique<WbcWorkspace>(level_settings(params), level_settings(params))) {
+  for (int j = 0; j < model::kNj; ++j) {
+    const double limit = params.swing_velocity_limit[j];
+    if (std::isnan(limit) || limit <= 0.0 || !(params.velocity_horizon_s > 0.0)) {
+      throw std::invalid_argument("wbc: swing_velocity_limit[" + std::to_string(j) + "] is " + std::to_string(limit) +
+                                  " rad/s with velocity_horizon_s " + std::to_string(params.velocity_horizon_s) +
+                                  " s; allowed: a limit > 0 (infinite: none) and a horizon > 0");
+    }
+  }
+}
 
 WholeBodyController::~WholeBodyController() = default;
 
@@ -202,14 +213,17 @@ const WbcOutput& WholeBodyController::update(const model::ConfigVector& q,
   }
 
   // qd + horizon qdd within +-limit, for a swing leg's joints: -horizon qdd + limit - qd >= 0
-  // and horizon qdd + limit + qd >= 0.
+  // and horizon qdd + limit + qd >= 0, with qd taken within +-limit: a joint already past the
+  // limit (a stance leg's just lifted off, or an overshoot) must not speed up further, but is not
+  // made to brake within the horizon, which the torque limits might not allow (level 1 would be
+  // infeasible and the controller fail, where the drive tolerates up to 1.5 times the limit).
   const double horizon = params_.velocity_horizon_s;
   for (int leg = 0, row = 2 * model::kNj + 6 * nc; leg < model::kNumFeet; ++leg) {
     if (ref.stance[leg]) continue;
     for (int joint : model_.leg_joints[leg]) {
       const double limit = params_.swing_velocity_limit[joint];
       if (!std::isfinite(limit)) continue;
-      const double qd = v[6 + joint];
+      const double qd = std::clamp(v[6 + joint], -limit, limit);
       w.ci(row, 6 + joint) = -horizon;
       w.ci0[row++] = limit - qd;
       w.ci(row, 6 + joint) = horizon;

@@ -5,6 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
 #include "stride/config/board.hpp"
 #include "stride/core/alloc_counter.hpp"
@@ -194,52 +198,62 @@ TEST_F(WbcTest, BindingTorqueLimitsHoldAcrossTheLevels) {
   EXPECT_LT(out.qdd[2], 3.0) << "the task gives way to the limits";
 }
 
-// A swing foot asked to move as its knee at 16 rad/s would move it, the knee already at 9 rad/s:
-// without a bound the level-2 task drives the knee past 12 rad/s within the horizon; with swing_velocity_limit 10
-// every swing joint's qd + horizon qdd stays within it (the task gives way), a joint already past
-// the limit is brought back.
+// A swing foot asked to move as its knee at 16 rad/s would move it (either way), the knee already
+// at 9 rad/s that way: without a bound the level-2 task drives the knee past 12 rad/s within the
+// horizon; with swing_velocity_limit 10 every swing joint's qd + horizon qdd stays within it (the
+// task gives way), on both legs of the swinging pair (the other one moving too). A joint already
+// past the limit may not speed up further. A limit <= 0 is an error naming the joint.
 TEST_F(WbcTest, SwingJointSpeedsStayWithinTheirLimit) {
   const model::ConfigVector q = standing();
-  model::TangentVector v = model::TangentVector::Zero();
-  WbcReference ref = hold(q);
-  ref.stance = {true, false, false, true};
   model::Data d(*model_);
   model::foot_jacobians(*model_, d, q);
-  const int knee = model_->leg_joints[1][2];
-  v[6 + knee] = 9.0;
-  // The reference: the foot moving as the knee at 16 rad/s would move it, and ahead of it.
-  const Eigen::Vector3d per_knee_speed = d.foot_jacobian[1].col(6 + knee);
-  ref.foot_velocity[1] = 16.0 * per_knee_speed;
-  ref.foot_position[1] = d.foot_position[1] + 0.05 * ref.foot_velocity[1];
-  ref.foot_position[2] = d.foot_position[2];
-  const auto predicted = [&](const WbcOutput& out, int joint, double horizon) {
-    return v[6 + joint] + horizon * out.qdd[6 + joint];
-  };
-  WbcParams free_params;
-  WholeBodyController unbounded(*model_, free_params);
-  const WbcOutput free_out = unbounded.update(q, v, ref);
-  ASSERT_TRUE(free_out.ok());
-  double fastest = 0.0;
-  for (int leg : {1, 2}) {
-    for (int joint : model_->leg_joints[leg]) fastest = std::max(fastest, std::abs(predicted(free_out, joint, 0.02)));
-  }
-  ASSERT_GT(fastest, 12.0) << "the case must ask for more than the limit";
+  const int knee = model_->leg_joints[1][2], other_knee = model_->leg_joints[2][2];
   WbcParams params;
   params.swing_velocity_limit = model::JointVector::Constant(10.0);
   WholeBodyController bounded(*model_, params);
-  const WbcOutput& out = bounded.update(q, v, ref);
-  ASSERT_TRUE(out.ok()) << to_string(out.level[0]) << " " << to_string(out.level[1]) << " " << to_string(out.level[2]);
-  EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
-  for (int leg : {1, 2}) {
-    for (int joint : model_->leg_joints[leg]) {
-      EXPECT_LE(std::abs(predicted(out, joint, params.velocity_horizon_s)), 10.0 + 1e-6) << joint;
+  WholeBodyController unbounded(*model_, WbcParams{});
+  const double horizon = params.velocity_horizon_s;
+  for (const double sign : {1.0, -1.0}) {
+    model::TangentVector v = model::TangentVector::Zero();
+    v[6 + knee] = 9.0 * sign;
+    v[6 + other_knee] = -9.0 * sign;
+    WbcReference ref = hold(q);
+    ref.stance = {true, false, false, true};
+    for (const auto& [leg, s] : {std::pair{1, sign}, std::pair{2, -sign}}) {
+      const int k = model_->leg_joints[leg][2];
+      ref.foot_velocity[leg] = 16.0 * s * d.foot_jacobian[leg].col(6 + k);
+      ref.foot_position[leg] = d.foot_position[leg] + 0.05 * ref.foot_velocity[leg];
+    }
+    const auto predicted = [&](const WbcOutput& out, int joint) { return v[6 + joint] + horizon * out.qdd[6 + joint]; };
+    const WbcOutput free_out = unbounded.update(q, v, ref);
+    ASSERT_TRUE(free_out.ok());
+    for (const int k : {knee, other_knee}) {
+      ASSERT_GT(std::abs(predicted(free_out, k)), 12.0) << "the case must ask for more than the limit: " << k << " " << sign;
+    }
+    const WbcOutput& out = bounded.update(q, v, ref);
+    ASSERT_TRUE(out.ok()) << to_string(out.level[0]) << " " << to_string(out.level[1]) << " " << to_string(out.level[2]);
+    EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
+    for (int leg : {1, 2}) {
+      for (int joint : model_->leg_joints[leg]) {
+        EXPECT_LE(std::abs(predicted(out, joint)), 10.0 + 1e-6) << joint << " " << sign;
+      }
+    }
+    // Already past the limit (12 rad/s): no further speed-up, and level 1 stays feasible.
+    v[6 + knee] = 12.0 * sign;
+    const WbcOutput& past = bounded.update(q, v, ref);
+    ASSERT_TRUE(past.ok());
+    EXPECT_LE(sign * past.qdd[6 + knee], 1e-6) << sign;
+  }
+  for (const double bad : {0.0, -1.0, std::nan("")}) {
+    WbcParams wrong;
+    wrong.swing_velocity_limit[4] = bad;
+    try {
+      WholeBodyController wbc(*model_, wrong);
+      ADD_FAILURE() << "no error for " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("swing_velocity_limit[4]"), std::string::npos) << e.what();
     }
   }
-  // Past the limit already (12 rad/s): brought back within the horizon.
-  v[6 + knee] = 12.0;
-  const WbcOutput& back = bounded.update(q, v, ref);
-  ASSERT_TRUE(back.ok());
-  EXPECT_LE(predicted(back, knee, params.velocity_horizon_s), 10.0 + 1e-6);
 }
 
 TEST_F(WbcTest, UpdateDoesNotAllocate) {
@@ -252,6 +266,7 @@ TEST_F(WbcTest, UpdateDoesNotAllocate) {
   core::AllocationScope scope;  // from the very first update: nothing is allocated lazily
   for (int k = 0; k < 50; ++k) {
     ref.stance = {k % 2 == 0, true, true, k % 2 == 0};
+    if (k % 10 == 9) ref.stance = {false, false, false, false};  // every row a speed bound: 48
     wbc.update(q, model::TangentVector::Zero(), ref);
   }
   EXPECT_EQ(scope.count(), 0u);

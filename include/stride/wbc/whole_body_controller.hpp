@@ -69,12 +69,14 @@ struct WbcParams {
   double min_normal_force = 5.0;   // N
   double max_normal_force = 500.0;  // N
   model::JointVector torque_limit = model::JointVector::Constant(40.0);
-  // A swing leg's joint speeds (rad/s): level 1 bounds each one's acceleration so that
-  // |qd + velocity_horizon_s qdd| stays within the limit (a joint past it is brought back within
-  // the horizon), and the swing-foot task below gives way: the foot lags its reference rather
-  // than the knee tripping the drive's velocity limit. Infinite: no bound. stride run takes the
-  // board's velocity_limit_rad_s. Stance legs move with the base and keep no bound here (a bound
-  // there would constrain the base's motion in level 1).
+  // A swing leg's joint speeds (rad/s): level 1 bounds each one's acceleration so that the speed
+  // predicted over velocity_horizon_s, qd + horizon qdd, stays within the limit (a joint already
+  // past it may not speed up further), and the swing-foot task below gives way: the foot lags its
+  // reference rather than the knee tripping the drive's velocity limit. The bound is on the
+  // commanded accelerations; the drive's speed follows them through the joint PD and may
+  // overshoot a little. Infinite: no bound; > 0 required. stride run takes the board's
+  // velocity_limit_rad_s. Stance legs move with the base and keep no bound here (a bound there
+  // would constrain the base's motion in level 1).
   model::JointVector swing_velocity_limit =
       model::JointVector::Constant(std::numeric_limits<double>::infinity());
   double velocity_horizon_s = 0.02;
