@@ -103,7 +103,7 @@ int verb_plan(int argc, char** argv) {
       .option("init", "INIT", "initial guess: heuristic or learned (the MLP built into the binary)", "heuristic")
       .option("weights", "FILE", "learned: a weights file instead of the built-in ones")
       .flag("refine", "learned: run the costed solve from the guess (default: only project it onto the constraints)")
-      .option("refine-above", "COST", "learned: when the projected plan costs more than this, continue with the costed solve (exact Hessian) from it; auto: the weights' cost threshold (their fit report's) on the pallets, off on flat ground (see nlp/scenario.hpp); off: never", "auto")
+      .option("refine-above", "COST", "learned: when the projected plan costs more than this, continue with the costed solve (exact Hessian) from it; auto: the weights' cost threshold (their fit report's; nlp/scenario.hpp has the measurements); off: never", "auto")
       .option("iters", "N", "Ipopt iteration limit", "100")
       .option("proximity", "W", "learned: weight of the distance to the guess in the projection", "10")
       .option("projection-cost", "W", "learned: weight of the costs in the projection (default: 0.03 flat and double pallet, 0.1 single pallet)")

@@ -976,7 +976,7 @@ int train_eval(int argc, char** argv) {
       .option("projection-cost", "W", "learned, project: weight of the costs beside the distance (default: 0.03 flat and double pallet, 0.1 single pallet)")
       .option("out", "DIR", "where the outcomes (resumable), data and eval.png go", "eval")
       .option("pallet", "X,Y,YAW", "pallet pose (the learned guesses are moved to it)", "0,0,0")
-      .option("refine-above", "COST", "learned, project: a projected plan costlier than this continues with the costed solve (exact Hessian), as stride plan and run do; auto: each weights' own cost threshold (fit report) on the pallets, off on flat ground; off: never (heuristic_project is never refined: it compares the stop rule)", "auto")
+      .option("refine-above", "COST", "learned, project: a projected plan costlier than this continues with the costed solve (exact Hessian), as stride plan and run do; auto: each weights' own cost threshold (fit report); off: never (heuristic_project is never refined: it compares the stop rule)", "auto")
       .flag("no-shipped", "leave out the shipped (embedded) weights")
       .flag("no-heuristic-project", "leave out the heuristic guess under the projection's stop rule")
       .flag("no-heuristic", "leave out the heuristic's costed solve (for a learned-only evaluation of many tasks: it is the slow one, about 1.5 s a task on the pallets)")

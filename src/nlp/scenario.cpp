@@ -48,7 +48,7 @@ ProblemSpec scenario_spec(terrain::TerrainKind env, bool costs) {
 
 bool costed_solve_uses_exact_hessian(terrain::TerrainKind env) { return env == terrain::TerrainKind::kFlat; }
 
-bool learned_refines_costly_projections(terrain::TerrainKind env) { return env != terrain::TerrainKind::kFlat; }
+bool learned_refines_costly_projections(terrain::TerrainKind) { return true; }  // (scenario.hpp: why)
 
 double pallet_goal_u(terrain::TerrainKind env) {
   return env == terrain::TerrainKind::kDoublePallet ? 0.25 : 0.0;

@@ -83,7 +83,8 @@ std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 
 // Whether a learned plan for env continues with the costed solve when its projection costs more
 // than the weights' cost threshold (SolverOptions::refine_above_cost; `--refine-above auto` of
-// stride plan, run and train eval): on the pallets, not on flat ground. Such a projection landed
+// stride plan, run and train eval): in every environment since the fifteenth session (before, not
+// on flat ground; see below). Such a projection landed
 // in a costly basin (mostly tasks at the task space's corners: 1.5 m back, 0.7 m aside, yawed 25-30
 // degrees); the exact Hessian's Newton steps from it find a cheaper plan. Measured on held-out
 // tasks (shipped nets, cycle-0 thresholds), outliers without and with: single pallet 2.0 -> 0.5 %
@@ -92,9 +93,13 @@ std::array<double, kNumCategories> projection_scale(terrain::TerrainKind env);
 // refined tasks 0.4 s each (median plans unchanged); from the heuristic instead (its costed
 // L-BFGS solve) 15 of the single pallet's 35 outliers of seed 3003 end under the threshold, from
 // the projected plan with L-BFGS 16, with the exact Hessian 25. Flat ground: 5.8 -> 2.2 % (3003),
-// but the refined plan of the corner task -1.30,0.64,-0.45 is the exact optimum the heuristic's
-// solve also finds, and its walk trips RF_KFE's velocity limit at 7.0 s (the projected plan's walks
-// to the goal: WbcScenarioTest.HoldsTheBaseDownWhileAStanceLegIsStretchedPastItsReach).
+// but the refined plan of the corner task -1.30,0.64,-0.45 (the exact optimum the heuristic's
+// solve also finds) tripped RF_KFE's velocity limit at 7.0 s when walked, so flat ground kept the
+// projection until the WBC bounded the swing legs' joint speeds (WbcParams::swing_velocity_limit).
+// With that bound and the fifteenth session's flat net: outliers 3.6 -> 2.0 % (seed 3003, 1000
+// tasks; within 25 iterations 96.4 -> 97.7 %), 3.6 % of the plans refined, 120-150 ms each (plan
+// p99 89 ms); all 36 refined plans of those tasks walk to the goal (stride run --scenario flat
+// --init learned), -1.30,0.64,-0.45 included.
 bool learned_refines_costly_projections(terrain::TerrainKind env);
 
 // The barrier parameter every projection for env keeps (SolverOptions::projection_mu; Ipopt's
