@@ -121,6 +121,9 @@ struct GenConfig {
   std::string out;
   bool quiet = false;
   std::string label;    // for the progress line
+  // Whether a costly projected plan goes on with the costs (learned projections only; a proximal
+  // one is already the costs' optimum near the guess): what the tag, the hash and the solver take.
+  bool refines() const { return project && !proximal && std::isfinite(refine_above_cost); }
   // The weights by their content, not their path: new weights under an old name are another run.
   std::string init_tag() const {
     char b[64];
@@ -135,7 +138,7 @@ struct GenConfig {
       std::snprintf(b, sizeof b, "/cost>%.4g", guess_cost_above);  // which tasks (exact: in the hash)
       t += b;
     }
-    if (project && !proximal && std::isfinite(refine_above_cost)) {
+    if (refines()) {
       std::snprintf(b, sizeof b, "/refine:%.4g", refine_above_cost);  // exact: in the hash
       t += b;
     }
@@ -188,7 +191,7 @@ std::uint64_t config_hash(const GenConfig& c, const nlp::ProblemSpec& spec) {
     h = learn::fnv1a(&mu, sizeof mu, h);
   }
   // A projection continued with the costs when its plan costs more (eval's --refine-above).
-  if (c.project && !c.proximal && std::isfinite(c.refine_above_cost)) {
+  if (c.refines()) {
     h = learn::fnv1a(&c.refine_above_cost, sizeof(double), h);
   }
   // The tasks selected by their guess's cost (gen's --guess-cost-above), and a projection run to
@@ -246,7 +249,7 @@ learn::LearnedInitializer load_initializer(const std::string& weights, const nlp
     options.projection_to_convergence = c.proximal;
     options.proximity_weight = c.proximity;
     options.projection_cost_weight = c.projection_cost;
-    if (c.project && !c.proximal && learned) options.refine_above_cost = c.refine_above_cost;
+    if (c.refines() && learned) options.refine_above_cost = c.refine_above_cost;
     options.exact_hessian = exact_hessian_for(c);
     options.projection_scale = projection_scale_for(c);
     nlp::Solver solver(p.nlp, options);

@@ -609,10 +609,11 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   const bool exact_after_feasible = costs && !project && exact && s.options.two_phase;
   a.x0() = x0;
   a.start() = x0;
+  // (projection_to_convergence: neither the stop rule nor the steps; s.correction is null then.)
+  const bool stops_when_feasible = project && !s.options.projection_to_convergence;
   const bool correcting = project && s.correction != nullptr &&
                           s.options.projection_correct_below > s.options.constraint_tol;
-  // (projection_to_convergence: neither the stop rule nor the steps; s.correction is null then.)
-  a.set_stop_when_feasible(project && !s.options.projection_to_convergence,
+  a.set_stop_when_feasible(stops_when_feasible,
                            correcting ? s.options.projection_correct_below : s.options.constraint_tol);
   // A projection starts next to a solution, often on active inequalities: a small fixed barrier and
   // small variable-bound pushes keep Ipopt from first moving it into the interior (measured on four
@@ -767,7 +768,6 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
   // notwithstanding: the plan is the projected one or a cheaper feasible one; see below.)
   // (A projection run to convergence is converged only where Ipopt says so: its result is the
   // objective's optimum, not just a feasible point.)
-  const bool stops_when_feasible = project && !s.options.projection_to_convergence;
   if (stops_when_feasible && r.ipopt_status == Ipopt::User_Requested_Stop &&
       r.max_violation <= s.options.constraint_tol) {
     r.status = SolveStatus::kConverged;  // stopped at the first feasible iterate, as asked
