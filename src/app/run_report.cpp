@@ -116,7 +116,7 @@ void write_faults(JsonWriter& w, const RunFacts& f) {
           .field("bus", f.board->buses[fault.bus].interface);
     }
     w.field("detected_at_s", fault.detected_at_s).field("tick", static_cast<long>(fault.tick));
-    const double injected = fault.joint >= 0 ? f.faults.silent_at(fault.joint) : std::nan("");
+    const double injected = fault.joint >= 0 ? f.faults.silent_at(fault.joint, f.walk_start_s) : std::nan("");
     if (fault.kind == FaultKind::kDriveTimeout && std::isfinite(injected)) {
       w.field("injected_at_s", injected)
           .field("detection_delay_ticks",
@@ -272,7 +272,7 @@ RunVerdict judge(const RunFacts& f) {
   }
   const StopRecord& stop = supervisor.stop();
   v.rest = stop.lowered && stop.all_confirmed();
-  const bool expect_damp = !f.faults.silent.empty() || f.faults.imu_silent_at_s >= 0.0;
+  const bool expect_damp = !f.faults.silent.empty() || f.faults.imu_silent;
   const ControlState expected = expect_damp ? ControlState::kDamp
                                             : (f.use_wbc ? ControlState::kWbc : ControlState::kStand);
   auto require = [&](bool ok, const char* what) {
@@ -302,7 +302,7 @@ RunVerdict judge(const RunFacts& f) {
       all_detected &= detected;
     }
     require(all_detected, "a silent drive was not reported");
-    if (f.faults.imu_silent_at_s >= 0.0) {
+    if (f.faults.imu_silent) {
       bool imu = false;
       for (const Fault& fault : supervisor.faults()) imu |= fault.kind == FaultKind::kImuSilent;
       require(imu, "the silent IMU was not reported");

@@ -44,7 +44,9 @@ void write_timeline(JsonWriter& w, const RunFacts& f) {
     w.field("first_tags_seen_s", f.perception->first_tags_s >= 0.0 ? f.perception->first_tags_s : std::nan(""));
     w.field("plan_requested_s", f.perception->requested ? f.perception->request_s : std::nan(""));
   }
-  w.field("wbc_start_s", f.loop->wbc_start_s() >= 0.0 ? f.loop->wbc_start_s() : std::nan(""))
+  w.field("wbc_start_s", f.loop->wbc_start_s() >= 0.0 ? f.loop->wbc_start_s() : std::nan(""));
+  if (f.walked_plan) w.field("walk_start_s", f.walk_start_s >= 0.0 ? f.walk_start_s : std::nan(""));
+  w
       .field("stop_requested_s", stop.requested_at_s >= 0.0 ? stop.requested_at_s : std::nan(""))
       .field("off_s", stop.off_at_s >= 0.0 ? stop.off_at_s : std::nan(""))
       .end_object();

@@ -25,6 +25,7 @@
 #include "stride/app/run_progress.hpp"
 #include "stride/app/run_plots.hpp"
 #include "stride/app/run_recorder.hpp"
+#include "stride/app/walk_faults.hpp"
 #include "stride/config/board.hpp"
 #include "stride/config/calibration.hpp"
 #include "stride/control/control_loop.hpp"
@@ -177,16 +178,19 @@ std::unique_ptr<sim::SimHardware> make_sim(const RunSpec& spec, const config::Bo
   params.contact_stiffness = spec.contact_stiffness;
   params.contact_damping = spec.contact_damping;
   sim::DriveFaults faults;
-  for (const FaultPlan::Silent& silent : spec.faults.silent) faults.death_time_s[silent.joint] = silent.at_s;
+  // Faults timed from the walk's start are scheduled during the run (WalkFaults).
+  for (const FaultPlan::Silent& silent : spec.faults.silent) {
+    if (!silent.at.from_walk) faults.death_time_s[silent.joint] = silent.at.s;
+  }
   faults.garbage_frames = spec.faults.garbage_frames;
   faults.reply_drop_rate = spec.drop_rate;
   faults.reply_delay_ticks = spec.reply_delay_ticks;
   auto hw = std::make_unique<sim::SimHardware>(board, calib, params, faults, spec.seed);
   for (const FaultPlan::Push& push : spec.faults.pushes) {
-    hw->schedule_push(push.at_s, Eigen::Vector3d(0.0, push.force_n, 0.0), 0.2);
+    if (!push.at.from_walk) hw->schedule_push(push.at.s, Eigen::Vector3d(0.0, push.force_n, 0.0), 0.2);
   }
-  if (spec.faults.stall_s > 0.0) hw->schedule_stall(spec.faults.stall_at_s, spec.faults.stall_s);
-  if (spec.faults.imu_silent_at_s >= 0.0) hw->schedule_imu_silence(spec.faults.imu_silent_at_s);
+  if (spec.faults.stall_s > 0.0 && !spec.faults.stall_at.from_walk) hw->schedule_stall(spec.faults.stall_at.s, spec.faults.stall_s);
+  if (spec.faults.imu_silent && !spec.faults.imu_silent_at.from_walk) hw->schedule_imu_silence(spec.faults.imu_silent_at.s);
   return hw;
 }
 
@@ -370,7 +374,9 @@ RecorderConfig recorder_config_for(const RunSpec& spec, const config::Board& boa
   rc.judge_foot_slip = spec.motion != wbc::Motion::kTrotInPlace;
   rc.track_height = spec.motion == wbc::Motion::kTrotInPlace;
   rc.nominal_height_m = nominal_height_m;
-  for (const FaultPlan::Silent& silent : spec.faults.silent) rc.passive_from_s[silent.joint] = silent.at_s;
+  for (const FaultPlan::Silent& silent : spec.faults.silent) {
+    if (!silent.at.from_walk) rc.passive_from_s[silent.joint] = silent.at.s;
+  }
   return rc;
 }
 
@@ -486,7 +492,9 @@ RunResult run_scenario(const RunSpec& spec) {
                                            nominal_height),
                        board, model, sim_hw ? &sim_hw->truth() : nullptr);
   // The history is written after each tick only where something reads it.
-  TickObservers observers{&recorder, seeing.perception || !spec.quiet ? &history : nullptr};
+  std::unique_ptr<WalkFaults> walk_faults;
+  if (sim_hw && spec.faults.any_from_walk()) walk_faults = std::make_unique<WalkFaults>(spec.faults, *sim_hw, recorder);
+  TickObservers observers{&recorder, seeing.perception || !spec.quiet ? &history : nullptr, walk_faults.get()};
 
   if (!spec.quiet) {
     std::fprintf(stderr, "stride run: scenario %s on target %s (%s), %.1f s at %.0f Hz, log %s\n",
@@ -542,6 +550,7 @@ RunResult run_scenario(const RunSpec& spec) {
   facts.wall_s = wall_s;
   facts.nominal_height_m = nominal_height;
   facts.faults = spec.faults;
+  facts.walk_start_s = behaviour.walk_start_s();
   facts.board = &board;
   facts.hw = hw.get();
   facts.loop = loop.get();

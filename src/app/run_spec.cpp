@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 
@@ -49,11 +50,49 @@ terrain::FrictionPatch parse_slip_patch(const std::string& spec) {
   return p;
 }
 
+// A fault's time: SECONDS into the run, or walk+SECONDS after the planned walk's start.
+FaultPlan::When parse_when(const std::string& spec, const std::string& text, double duration) {
+  FaultPlan::When when;
+  std::string t = text;
+  if (t.rfind("walk+", 0) == 0) {
+    when.from_walk = true;
+    t = t.substr(5);
+  }
+  char* end = nullptr;
+  when.s = std::strtod(t.c_str(), &end);
+  if (t.empty() || *end != '\0' || !(when.s >= 0.0) || when.s > duration) {
+    throw UsageError("--fault '" + spec + "': time '" + text + "' must be SECONDS or walk+SECONDS with SECONDS in [0, " +
+                     std::to_string(duration) + "]");
+  }
+  return when;
+}
+
+// SPEC's time: what follows its last '@'.
+FaultPlan::When when_after_at(const std::string& spec, const char* expected, double duration) {
+  const auto at = spec.rfind('@');
+  if (at == std::string::npos) throw UsageError("--fault '" + spec + "': expected " + expected);
+  return parse_when(spec, spec.substr(at + 1), duration);
+}
+
+// The number before `suffix` and the '@' in "KIND:NUMBER<suffix>@...", as a whole.
+double number_before_at(const std::string& spec, std::size_t from, const char* suffix, const char* expected) {
+  const auto at = spec.rfind('@');
+  const std::string body = at == std::string::npos ? "" : spec.substr(from, at - from);
+  const std::size_t n = std::strlen(suffix);
+  if (body.size() <= n || body.compare(body.size() - n, n, suffix) != 0) {
+    throw UsageError("--fault '" + spec + "': expected " + expected);
+  }
+  const std::string number = body.substr(0, body.size() - n);
+  char* end = nullptr;
+  const double x = std::strtod(number.c_str(), &end);
+  if (number.empty() || *end != '\0' || !std::isfinite(x)) throw UsageError("--fault '" + spec + "': expected " + expected);
+  return x;
+}
+
 }  // namespace
 
 FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
   FaultPlan plan;
-  const std::string in_run = " and the time in [0, " + std::to_string(duration) + "] s";
   for (const std::string& spec : specs) {
     if (spec == "garbage-frames") {
       if (plan.garbage_frames) throw UsageError("--fault '" + spec + "': given twice");
@@ -61,12 +100,10 @@ FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
       continue;
     }
     if (spec.rfind("push:", 0) == 0) {
-      double force = 0.0, at = 0.0;
-      char tail = 0;
-      if (std::sscanf(spec.c_str(), "push:%lfN@%lf%c", &force, &at, &tail) != 2 ||
-          !std::isfinite(force) || std::abs(force) > 1000.0 || !(at >= 0.0) || at > duration) {
-        throw UsageError("--fault '" + spec + "': expected push:FORCEN@SECONDS with |FORCE| <= 1000 N" + in_run);
-      }
+      const char* expected = "push:FORCEN@SECONDS (or @walk+SECONDS) with |FORCE| <= 1000 N";
+      const double force = number_before_at(spec, 5, "N", expected);
+      if (std::abs(force) > 1000.0) throw UsageError("--fault '" + spec + "': expected " + expected);
+      const FaultPlan::When at = when_after_at(spec, expected, duration);
       if (plan.pushes.size() >= static_cast<std::size_t>(sim::SimHardware::kMaxPushes)) {
         throw UsageError("--fault '" + spec + "': at most " + std::to_string(sim::SimHardware::kMaxPushes) +
                          " pushes in a run");
@@ -75,26 +112,20 @@ FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
       continue;
     }
     if (spec.rfind("imu-silent@", 0) == 0) {
-      char* end = nullptr;
-      const std::string t = spec.substr(11);
-      const double when = std::strtod(t.c_str(), &end);
-      if (t.empty() || *end != '\0' || !(when >= 0.0) || when > duration) {
-        throw UsageError("--fault '" + spec + "': expected imu-silent@SECONDS" + in_run);
-      }
-      if (plan.imu_silent_at_s >= 0.0) throw UsageError("--fault '" + spec + "': given twice");
-      plan.imu_silent_at_s = when;
+      const FaultPlan::When at = when_after_at(spec, "imu-silent@SECONDS", duration);
+      if (plan.imu_silent) throw UsageError("--fault '" + spec + "': given twice");
+      plan.imu_silent = true;
+      plan.imu_silent_at = at;
       continue;
     }
     if (spec.rfind("stall:", 0) == 0) {
-      double seconds = 0.0, at = 0.0;
-      char tail = 0;
-      if (std::sscanf(spec.c_str(), "stall:%lf@%lf%c", &seconds, &at, &tail) != 2 || !(seconds > 0.0) ||
-          seconds > 10.0 || !(at >= 0.0) || at > duration) {
-        throw UsageError("--fault '" + spec + "': expected stall:SECONDS@SECONDS with the stall in (0, 10] s" + in_run);
-      }
+      const char* expected = "stall:SECONDS@SECONDS (or @walk+SECONDS) with the stall in (0, 10] s";
+      const double seconds = number_before_at(spec, 6, "", expected);
+      if (!(seconds > 0.0) || seconds > 10.0) throw UsageError("--fault '" + spec + "': expected " + expected);
+      const FaultPlan::When at = when_after_at(spec, expected, duration);
       if (plan.stall_s > 0.0) throw UsageError("--fault '" + spec + "': one stall a run");
       plan.stall_s = seconds;
-      plan.stall_at_s = at;
+      plan.stall_at = at;
       continue;
     }
     const std::string prefix = "drive-silent:";
@@ -110,21 +141,16 @@ FaultPlan parse_faults(const std::vector<std::string>& specs, double duration) {
         throw UsageError("--fault '" + spec + "': unknown joint '" + joint +
                          "' (expected one of LF_HAA ... RH_KFE)");
       }
-      char* end = nullptr;
-      const std::string t = rest.substr(at + 1);
-      const double when = std::strtod(t.c_str(), &end);
-      if (t.empty() || *end != '\0' || !(when >= 0.0) || when > duration) {
-        throw UsageError("--fault '" + spec + "': time '" + t + "' must be a number in [0, " +
-                         std::to_string(duration) + "] s");
-      }
-      if (std::isfinite(plan.silent_at(j))) {
+      const FaultPlan::When when = parse_when(spec, rest.substr(at + 1), duration);
+      if (plan.silences(j)) {
         throw UsageError("--fault '" + spec + "': " + joint + "'s drive is made silent twice");
       }
       plan.silent.push_back({j, when});
       continue;
     }
     throw UsageError("--fault '" + spec +
-                     "': unknown fault (expected drive-silent:JOINT@SECONDS, garbage-frames, push:FORCEN@SECONDS, stall:SECONDS@SECONDS or imu-silent@SECONDS)");
+                     "': unknown fault (expected drive-silent:JOINT@T, garbage-frames, push:FORCEN@T, stall:SECONDS@T "
+                     "or imu-silent@T; T is SECONDS into the run or walk+SECONDS after the walk's start)");
   }
   return plan;
 }
@@ -155,7 +181,7 @@ void add_run_options(Args& args) {
       .option("fault", "SPEC",
               "sim: inject a fault (repeatable, each applied): drive-silent:JOINT@SECONDS, garbage-frames, "
               "push:FORCEN@SECONDS, stall:SECONDS@SECONDS (the control thread held up, for the watchdog: with --realtime), "
-              "imu-silent@SECONDS")
+              "imu-silent@SECONDS; any time may be walk+SECONDS, from the planned walk's start")
       .option("drop-rate", "P", "sim: probability that a drive's reply is lost", "0")
       .option("terrain", "NAME", "sim: flat, single_pallet, double_pallet (a pallet scenario brings its own)", "flat")
       .option("pallet", "X,Y,YAW", "the (first) pallet's pose in the world (default 1.2,0,0)")
@@ -202,6 +228,10 @@ RunSpec run_spec_from(const Args& args) {
   s.duration_s = args.get_double("duration", 0.1, 3600.0);
   s.seed = static_cast<std::uint64_t>(args.get_int("seed", 0, 1L << 40));
   s.faults = parse_faults(args.get_all("fault"), s.duration_s);
+  if (s.faults.any_from_walk() && !s.planned) {
+    throw UsageError("--fault ...@walk+SECONDS: only a planned walk (flat, single_pallet, double_pallet) has a walk to "
+                     "time it from (scenario " + s.scenario + ")");
+  }
   s.board_dir = args.get("board");
   s.calib_dir = args.get("calib");
   s.log_root = args.get("log-root");

@@ -230,6 +230,7 @@ model::ConfigVector Behaviour::q_of(const estimator::BaseState& base,
 
 void Behaviour::start(double t, const estimator::BaseState& base, const core::JointState& joints) {
   t0_ = t;
+  started_ = true;
   origin_ = base.position;
   height_ = base.position.z();
   const Eigen::Matrix3d r = model::base_rotation(q_of(base, joints));

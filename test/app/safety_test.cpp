@@ -177,6 +177,38 @@ TEST(SafetyTest, EveryFaultIsAppliedAndReported) {
   EXPECT_NE(twice.out.find("made silent twice"), std::string::npos) << twice.out;
 }
 
+// A fault may be timed from the planned walk's start (--fault KIND@walk+SECONDS): a silent drive
+// so timed is injected at the walk's start plus its offset and caught within 5 ticks, and a push
+// so timed is the same run, byte for byte, as the push at that instant of the run.
+TEST(SafetyTest, AFaultTimedFromTheWalkFallsAtTheWalksStartPlusItsOffset) {
+  const std::vector<std::string> walk{"run", "--scenario", "flat", "--init", "learned", "--task", "-1.0,0.3,0.2",
+                                      "--duration", "6", "--json"};
+  auto with = [&walk](std::initializer_list<std::string> more) {
+    std::vector<std::string> args = walk;
+    args.insert(args.end(), more);
+    return args;
+  };
+  const Output silent = run_argv(with({"--log-root", scratch("walk_silent"), "--fault", "drive-silent:LF_KFE@walk+0.5"}));
+  const double walk_start = json_number(silent.out, "walk_start_s");
+  ASSERT_GT(walk_start, 3.0) << silent.out;  // after the stand-up
+  EXPECT_NEAR(json_number(silent.out, "injected_at_s"), walk_start + 0.5, 1e-9) << silent.out;
+  EXPECT_LE(json_number(silent.out, "detection_delay_ticks"), 5) << silent.out;
+  EXPECT_EQ(json_value(silent.out, "final_state"), "DAMP") << silent.out;
+
+  char at[32];
+  std::snprintf(at, sizeof at, "push:80N@%.4f", walk_start + 1.0);
+  const std::string rel = scratch("walk_push_rel"), abs = scratch("walk_push_abs");
+  const Output relative = run_argv(with({"--log-root", rel, "--fault", "push:80N@walk+1"}));
+  const Output absolute = run_argv(with({"--log-root", abs, "--fault", at}));
+  EXPECT_EQ(json_number(relative.out, "walk_start_s"), walk_start) << relative.out;
+  const std::string a = read_file(json_value(relative.out, "log_dir") + "/run.csv");
+  const std::string b = read_file(json_value(absolute.out, "log_dir") + "/run.csv");
+  ASSERT_FALSE(a.empty()) << relative.out;
+  EXPECT_TRUE(a == b) << "the push at walk+1 and at " << at << " differ";
+  const Output unpushed = run_argv(with({"--log-root", scratch("walk_unpushed")}));
+  EXPECT_FALSE(a == read_file(json_value(unpushed.out, "log_dir") + "/run.csv")) << "the push changed nothing";
+}
+
 // What a target or scenario would ignore is refused, naming the option; config files that are
 // not regular files are refused with their path.
 TEST(SafetyTest, OptionsWithoutEffectAreRefused) {
@@ -185,6 +217,9 @@ TEST(SafetyTest, OptionsWithoutEffectAreRefused) {
         {"run", "--target", "robot", "--controller", "pd", "--terrain", "single_pallet"},
         {"run", "--scenario", "stand", "--task", "nan,0,0"},
         {"run", "--scenario", "sway", "--init", "learned"},
+        {"run", "--scenario", "stand", "--fault", "push:100N@walk+1"},
+        {"run", "--scenario", "flat", "--fault", "push:100N@walk+x"},
+        {"run", "--scenario", "flat", "--fault", "push:100Nx@1"},
         {"run", "--terrain", "single_pallet", "--pallet", "1e300,0,0"},
         {"run", "--terrain", "single_pallet", "--pallet", "1,0,1e308"},
         {"plan", "--env", "flat", "--task", "-1,0,0", "--weights", "weights/trot_flat.bin"}}) {

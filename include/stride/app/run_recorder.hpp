@@ -91,6 +91,10 @@ class RunRecorder final : public control::TickObserver {
   // The largest base angular velocity (world, rad/s) while the whole-body controller operated.
   double peak_angular_velocity_rad_s() const { return peak_angular_velocity_; }
 
+  // A joint whose drive goes silent from t_s on (a fault timed from the walk's start): not judged
+  // against its limits from then on.
+  void set_passive_from(int joint, double t_s) { c_.passive_from_s[joint] = t_s; }
+
   // run.csv: one row per kept sample. Throws std::runtime_error naming the file.
   void write_csv(const std::string& path) const;
 

@@ -37,6 +37,7 @@ struct RunFacts {
   std::uint64_t seed = 0;
   double duration_s = 0.0, rate_hz = 0.0, wall_s = 0.0, nominal_height_m = 0.0;
   FaultPlan faults;
+  double walk_start_s = -1.0;  // when the planned walk's clock started (negative: never)
   const config::Board* board = nullptr;
   const hal::Hardware* hw = nullptr;
   const control::ControlLoop* loop = nullptr;

@@ -21,29 +21,56 @@ class Args;
 
 // What the --fault options ask for, every one of them.
 struct FaultPlan {
+  // A fault's time: seconds into the run, or (@walk+T) after the planned walk's start, the
+  // instant its clock starts once the re-stance is done (wbc::Behaviour::walk_start_s).
+  struct When {
+    double s = 0.0;
+    bool from_walk = false;
+    // In the run's time, given when the walk started (negative: it has not; a walk-relative
+    // time is then never).
+    double in_run(double walk_start_s) const {
+      if (!from_walk) return s;
+      return walk_start_s >= 0.0 ? walk_start_s + s : std::numeric_limits<double>::infinity();
+    }
+  };
   struct Silent {
-    int joint;    // drive-silent:JOINT@T: the drive stops answering at T
-    double at_s;
+    int joint;  // drive-silent:JOINT@T: the drive stops answering at T
+    When at;
   };
   struct Push {
     double force_n;  // push:FORCEN@T: lateral (+y) push on the base for 0.2 s
-    double at_s;
+    When at;
   };
   std::vector<Silent> silent;
   std::vector<Push> pushes;
   bool garbage_frames = false;
-  double stall_s = 0.0, stall_at_s = 0.0;  // stall:SECONDS@T: the control thread held up
-  double imu_silent_at_s = -1.0;  // imu-silent@T: the IMU stops sending (negative: never)
+  double stall_s = 0.0;  // stall:SECONDS@T: the control thread held up
+  When stall_at;
+  bool imu_silent = false;  // imu-silent@T: the IMU stops sending
+  When imu_silent_at;
 
   bool any() const {
-    return !silent.empty() || !pushes.empty() || garbage_frames || stall_s > 0.0 || imu_silent_at_s >= 0.0;
+    return !silent.empty() || !pushes.empty() || garbage_frames || stall_s > 0.0 || imu_silent;
   }
-  // When joint's drive is made silent (infinity: never).
-  double silent_at(int joint) const {
+  // Whether a fault's time is given from the walk's start.
+  bool any_from_walk() const {
+    bool walk = (stall_s > 0.0 && stall_at.from_walk) || (imu_silent && imu_silent_at.from_walk);
+    for (const Silent& s : silent) walk |= s.at.from_walk;
+    for (const Push& p : pushes) walk |= p.at.from_walk;
+    return walk;
+  }
+  // When joint's drive is made silent, in the run's time (infinity: never).
+  double silent_at(int joint, double walk_start_s) const {
     for (const Silent& s : silent) {
-      if (s.joint == joint) return s.at_s;
+      if (s.joint == joint) return s.at.in_run(walk_start_s);
     }
     return std::numeric_limits<double>::infinity();
+  }
+  bool silences(int joint) const {
+    for (const Silent& s : silent) {
+      if (s.joint == joint) return true;
+    }
+    return false;
   }
 };
 

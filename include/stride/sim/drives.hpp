@@ -89,6 +89,9 @@ class Drives {
   void send_replies(const model::JointVector& q_urdf, const model::JointVector& qd_urdf,
                     double time_s);
 
+  // The drive of `joint` stops answering from time_s on (a fault timed at run time).
+  void set_death_time(int joint, double time_s) { faults_.death_time_s[joint] = time_s; }
+
   const DriveStatus& status(int joint) const { return status_[joint]; }
   const DriveStats& stats() const { return stats_; }
 

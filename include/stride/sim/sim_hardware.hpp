@@ -74,10 +74,15 @@ class SimHardware final : public hal::Hardware {
 
   const World& truth() const { return *world_; }
   // A push on the base: `force_world` from t_start for `duration` seconds (simulated time).
-  // Pushes that overlap add up. Start-up only; throws std::invalid_argument beyond kMaxPushes.
+  // Pushes that overlap add up. Start-up, or between periods on the thread that calls
+  // wait_next_tick() (faults timed from the walk's start); throws std::invalid_argument beyond
+  // kMaxPushes. Never allocates.
   static constexpr int kMaxPushes = 8;
   void schedule_push(double t_start, const Eigen::Vector3d& force_world, double duration);
   const Drives& drives() const { return *drives_; }
+  // The drive of `joint` stops answering once simulated time reaches at_s (--fault
+  // drive-silent); between periods, as schedule_push.
+  void schedule_drive_silence(int joint, double at_s) { drives_->set_death_time(joint, at_s); }
   // The loopback bus itself (both ends), e.g. for a test that injects frames.
   can::LoopbackBus& loopback(int index) { return *buses_[index]; }
   int substeps_per_tick() const { return substeps_; }

@@ -113,6 +113,10 @@ class Behaviour {
   void update(double t, double dt, const estimator::BaseState& base, const core::JointState& joints,
               core::JointCommands& commands);
 
+  // Motion::kPlan: when the plan's clock starts (after the re-stance steps; the controller's t
+  // given to start()), once start() had a plan; negative otherwise.
+  double walk_start_s() const { return motion_ == Motion::kPlan && plan_ && started_ ? t0_ + plan_delay_ : -1.0; }
+
   const WbcOutput& output() const { return last_; }
   const WbcReference& reference() const { return ref_; }
   // Tracking errors of the last tick: base position (m) and orientation (deg) against the
@@ -179,6 +183,7 @@ class Behaviour {
   WbcReference ref_;
   WbcOutput last_;
   double t0_ = 0.0, yaw0_ = 0.0, height_ = 0.0;
+  bool started_ = false;
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
   std::array<Eigen::Vector3d, model::kNumFeet> feet0_{};
   // kPlan: the diagonal pairs (LF+RH, RF+LH) that step, in order, and the time until the plan's
