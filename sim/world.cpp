@@ -452,13 +452,15 @@ void World::step() {
   num_contacts_ = 0;
   const int per_pair = params_.max_contacts_per_pair;  // 1..4, checked in the constructor
   for (const Impl::RobotGeom& rg : s.robot_geoms) {
-    for (dGeomID tg : s.terrain_geoms) {
+    for (std::size_t gi = 0; gi < s.terrain_geoms.size(); ++gi) {
+      dGeomID tg = s.terrain_geoms[gi];
       const int n = dCollide(rg.geom, tg, per_pair, s.scratch.data(), sizeof(dContactGeom));
       for (int k = 0; k < n && num_contacts_ < kMaxContacts; ++k) {
         dContact contact{};
         contact.surface = s.surface;
         contact.geom = s.scratch[k];
         if (on_patch(params_.terrain.slip_patch, contact.geom.pos)) contact.surface.mu = params_.terrain.slip_patch.mu;
+        if (gi == 1 && params_.terrain.first_box_mu >= 0.0) contact.surface.mu = params_.terrain.first_box_mu;
         dJointID cj = dJointCreateContact(s.world, s.contact_group, &contact);
         dJointAttach(cj, dGeomGetBody(rg.geom), nullptr);
         dJointSetFeedback(cj, &s.feedback[num_contacts_]);

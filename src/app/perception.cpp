@@ -315,8 +315,12 @@ void Perception::maybe_request(const hal::CameraFrame& f) {
   const vision::PalletEstimate& e = localizer_.estimate();
   const std::optional<BasePoseHistory::Entry> now = history_.latest();
   std::string waiting = not_ready(e, now ? &*now : nullptr, config_, tags_seen_without_base_);
+  terrain::PalletPose seen = e.pose;
+  seen.x += config_.first_sighting_error_m * std::cos(e.pose.yaw);
+  seen.y += config_.first_sighting_error_m * std::sin(e.pose.yaw);
+  seen.yaw += config_.first_sighting_error_rad;
   std::optional<Eigen::Vector3d> task;
-  if (waiting.empty()) task = task_for(config_.env, e.pose, now->world_from_base, config_.com_in_base, &waiting);
+  if (waiting.empty()) task = task_for(config_.env, seen, now->world_from_base, config_.com_in_base, &waiting);
   if (!task) {
     // Once the controlled stop has begun the reason the operation waited stands (the stop's
     // lowering is no reason of its own).
@@ -329,10 +333,10 @@ void Perception::maybe_request(const hal::CameraFrame& f) {
   }
   planner::PlanRequest request;
   request.task = *task;
-  request.pallet = e.pose;
+  request.pallet = seen;
   // The plan stays in the seen pallet's frame: its start is the task's, where the robot stands to
   // within the 3 cm and 2 degrees task_for() may pull it by.
-  const nlp::Task planned = nlp::scenario_task(config_.env, *task, e.pose);
+  const nlp::Task planned = nlp::scenario_task(config_.env, *task, seen);
   planner::Placement placement;
   placement.robot_position = Eigen::Vector3d(planned.start.x(), planned.start.y(), 0.0);
   placement.robot_yaw = planned.start.z();
@@ -344,7 +348,7 @@ void Perception::maybe_request(const hal::CameraFrame& f) {
     summary_.requested = true;
     summary_.request_s = now->stamp_ns * 1e-9;
     summary_.task = *task;
-    summary_.pallet_at_request = e.pose;
+    summary_.pallet_at_request = seen;
     summary_.frames_at_request = e.frames;
     summary_.waiting.clear();
   }

@@ -337,6 +337,8 @@ Seeing start_seeing(const RunSpec& spec, const config::Board& board, const confi
   pc.com_in_base = nlp::robot_params_from_board(board).com_in_base;
   pc.foot_radius = model.foot_radius[0];
   pc.save_raw_frames = spec.save_frames;
+  pc.first_sighting_error_m = spec.sighting_error_m;
+  pc.first_sighting_error_rad = spec.sighting_error_deg * M_PI / 180.0;
   if (realtime) {
     check_cpu(board, board.perception_thread, "perception");
     pc.rt.priority = board.perception_thread.priority;

@@ -18,7 +18,7 @@ namespace {
 // The options that only the simulation target has: given with --target robot, they are refused
 // rather than silently ignored.
 void refuse_sim_options_on_robot(const Args& args) {
-  for (const char* name : {"start", "fault", "drop-rate", "terrain", "pallet", "friction", "slip-patch",
+  for (const char* name : {"start", "fault", "drop-rate", "terrain", "pallet", "friction", "slip-patch", "box-friction", "sighting-error",
                            "contact-stiffness", "contact-damping", "reply-delay", "seed", "no-tags"}) {
     if (args.given(name)) {
       throw UsageError(std::string("--") + name + ": a simulation option; the robot target has no use for it");
@@ -31,7 +31,7 @@ void refuse_sim_options_on_robot(const Args& args) {
 
 // The options of a planned walk: given for another scenario, refused.
 void refuse_plan_options(const Args& args, const std::string& scenario) {
-  for (const char* name : {"task", "init", "box", "iterations", "phases", "obstacle-source", "save-frames"}) {
+  for (const char* name : {"task", "init", "box", "iterations", "phases", "obstacle-source", "save-frames", "sighting-error"}) {
     if (args.given(name)) {
       throw UsageError(std::string("--") + name + ": only the flat and pallet scenarios plan a walk (scenario " +
                        scenario + ")");
@@ -183,6 +183,8 @@ void add_run_options(Args& args) {
               "push:FORCEN@SECONDS, stall:SECONDS@SECONDS (the control thread held up, for the watchdog: with --realtime), "
               "imu-silent@SECONDS; any time may be walk+SECONDS, from the planned walk's start")
       .option("drop-rate", "P", "sim: probability that a drive's reply is lost", "0")
+      .option("sighting-error", "M,DEG", "sim, the pallets with apriltag: the pallet's pose of the first plan request is off by M metres along its heading and DEG degrees (|M| <= 0.2, |DEG| <= 10; later sightings as seen)")
+      .option("box-friction", "MU", "sim, the pallets: the first box's own friction coefficient, on every face (a wet step; default: --friction)")
       .option("terrain", "NAME", "sim: flat, single_pallet, double_pallet (a pallet scenario brings its own)", "flat")
       .option("pallet", "X,Y,YAW", "the (first) pallet's pose in the world (default 1.2,0,0)")
       .flag("no-tags", "sim, the pallets: the pallet carries no AprilTags (the robot cannot see it)")
@@ -243,8 +245,8 @@ RunSpec run_spec_from(const Args& args) {
     s.iface = args.get("iface");
   }
   if (s.planned) {
-    if (!s.pallets() && (args.given("obstacle-source") || args.given("save-frames"))) {
-      throw UsageError("--obstacle-source, --save-frames: flat ground has no obstacle to see");
+    if (!s.pallets() && (args.given("obstacle-source") || args.given("save-frames") || args.given("sighting-error"))) {
+      throw UsageError("--obstacle-source, --save-frames, --sighting-error: flat ground has no obstacle to see");
     }
     if (!s.pallets()) {
       s.obstacle_source = "given";
@@ -254,6 +256,15 @@ RunSpec run_spec_from(const Args& args) {
       s.obstacle_source = "apriltag";
     }
     s.save_frames = static_cast<int>(args.get_int("save-frames", 0, 300));
+    if (args.has("sighting-error")) {
+      const std::string text = args.get("sighting-error");
+      char tail = 0;
+      if (std::sscanf(text.c_str(), "%lf,%lf%c", &s.sighting_error_m, &s.sighting_error_deg, &tail) != 2 ||
+          !(std::abs(s.sighting_error_m) <= 0.2) || !(std::abs(s.sighting_error_deg) <= 10.0)) {
+        throw UsageError("--sighting-error '" + text + "': expected M,DEG with |M| <= 0.2 m and |DEG| <= 10");
+      }
+      if (s.obstacle_source != "apriltag") throw UsageError("--sighting-error: a sighting needs --obstacle-source apriltag");
+    }
     if (s.save_frames > 0 && s.obstacle_source != "apriltag") {
       throw UsageError("--save-frames: frames are kept with --obstacle-source apriltag only");
     }
@@ -290,6 +301,10 @@ RunSpec run_spec_from(const Args& args) {
     throw UsageError("--no-tags: only the pallet scenarios have tags");
   } else if (!terrain::parse_terrain(args.get("terrain"), s.terrain.kind)) {
     throw UsageError("--terrain '" + args.get("terrain") + "': expected flat, single_pallet or double_pallet");
+  }
+  if (args.has("box-friction")) {
+    if (s.terrain.kind == terrain::TerrainKind::kFlat) throw UsageError("--box-friction: flat ground has no box");
+    s.terrain.first_box_mu = args.get_double("box-friction", 0.05, 3.0);
   }
   if (s.planned) {
     s.task = args.given("task") ? args.get_triple("task")

@@ -36,17 +36,29 @@
 namespace stride::app {
 namespace {
 
-// One point of the figure: an initializer, a phase variant, a cap.
+// What a walk of the suite is put through beside its task (issue "The main job": the pallet
+// suite's disturbances): none; a lateral push of 100 N for 0.2 s 2.5 s into the walk; the first
+// sighting of the pallet 5 cm and 5 degrees off; the first box's friction 0.4; 2 % of the drives'
+// replies lost. The IMU's noise is the board's in every walk.
+enum class Disturbance : std::uint8_t { kNone, kPush, kSighting, kWetBox, kDrops };
+constexpr const char* kDisturbanceNames[] = {"none", "push", "sighting", "wet_box", "drops"};
+const char* disturbance_name(Disturbance d) { return kDisturbanceNames[static_cast<int>(d)]; }
+std::optional<Disturbance> parse_disturbance(const std::string& name) {
+  for (int k = 0; k < 5; ++k) {
+    if (name == kDisturbanceNames[k]) return static_cast<Disturbance>(k);
+  }
+  return std::nullopt;
+}
+
+// One point of the figure: an initializer, a phase variant, a cap, a disturbance.
 struct Point {
   planner::Init init = planner::Init::kLearned;
   bool fixed_phases = false;
   int iterations = 5;
+  Disturbance disturbance = Disturbance::kNone;
   bool operator<(const Point& o) const {
-    return std::tie(init, fixed_phases, iterations) < std::tie(o.init, o.fixed_phases, o.iterations);
-  }
-  std::string name() const {
-    return std::string(planner::init_name(init)) + (fixed_phases ? "/fixed" : "/optimized") + "/" +
-           std::to_string(iterations);
+    return std::tie(init, fixed_phases, iterations, disturbance) <
+           std::tie(o.init, o.fixed_phases, o.iterations, o.disturbance);
   }
 };
 
@@ -88,9 +100,10 @@ std::string failure_kind(const RunResult& r) {
 
 std::string outcome_line(const Outcome& o) {
   char b[256];
-  std::snprintf(b, sizeof b, "%s %d %d %lld %d %s %.6g %.6g\n", planner::init_name(o.point.init),
+  std::snprintf(b, sizeof b, "%s %d %d %lld %d %s %.6g %.6g %s\n", planner::init_name(o.point.init),
                 o.point.fixed_phases ? 1 : 0, o.point.iterations, static_cast<long long>(o.index),
-                o.success ? 1 : 0, o.kind.empty() ? "-" : o.kind.c_str(), o.pos_rms, o.rot_rms);
+                o.success ? 1 : 0, o.kind.empty() ? "-" : o.kind.c_str(), o.pos_rms, o.rot_rms,
+                disturbance_name(o.point.disturbance));
   return b;
 }
 
@@ -101,6 +114,12 @@ std::optional<Outcome> parse_outcome(const std::string& line) {
   long long index = 0;
   Outcome o;
   if (!(in >> init >> fixed >> o.point.iterations >> index >> success >> kind >> o.pos_rms >> o.rot_rms)) return std::nullopt;
+  std::string disturbance;
+  if (in >> disturbance) {  // lines without one are undisturbed walks
+    const std::optional<Disturbance> d = parse_disturbance(disturbance);
+    if (!d) return std::nullopt;
+    o.point.disturbance = *d;
+  }
   o.point.init = init == "learned" ? planner::Init::kLearned : planner::Init::kHeuristic;
   o.point.fixed_phases = fixed != 0;
   o.index = index;
@@ -171,6 +190,23 @@ Outcome walk(const Suite& s, const Item& item) {
   spec.seed = s.seed + static_cast<std::uint64_t>(item.index);
   spec.board_dir = s.board;
   spec.calib_dir = s.calib;
+  switch (item.point.disturbance) {
+    case Disturbance::kNone:
+      break;
+    case Disturbance::kPush:
+      spec.faults = parse_faults({"push:100N@walk+2.5"}, spec.duration_s);
+      break;
+    case Disturbance::kSighting:
+      spec.sighting_error_m = 0.05;
+      spec.sighting_error_deg = 5.0;
+      break;
+    case Disturbance::kWetBox:
+      spec.terrain.first_box_mu = 0.4;
+      break;
+    case Disturbance::kDrops:
+      spec.drop_rate = 0.02;
+      break;
+  }
   spec.log_root.clear();
   spec.quiet = true;
   spec.catch_signals = false;
@@ -275,20 +311,24 @@ std::map<Point, Stats> aggregate(const Suite& s) {
 
 bool write_fig7(const Suite& s, const std::map<Point, Stats>& stats) {
   // One data file per line of the figure: iterations, success %.
-  std::map<std::pair<planner::Init, bool>, std::vector<std::pair<int, double>>> lines;
-  for (const auto& [p, st] : stats) lines[{p.init, p.fixed_phases}].push_back({p.iterations, 100.0 * st.rate()});
-  int k = 0;
+  std::map<std::tuple<planner::Init, bool, Disturbance>, std::vector<std::pair<int, double>>> lines;
+  for (const auto& [p, st] : stats) {
+    lines[{p.init, p.fixed_phases, p.disturbance}].push_back({p.iterations, 100.0 * st.rate()});
+  }
   std::vector<std::string> plots;
   for (const auto& [key, pts] : lines) {
-    const std::string name = std::string(planner::init_name(key.first)) + (key.second ? "_fixed" : "_optimized");
+    const auto& [init, fixed, disturbance] = key;
+    const bool disturbed = disturbance != Disturbance::kNone;
+    const std::string name = std::string(planner::init_name(init)) + (fixed ? "_fixed" : "_optimized") +
+                             (disturbed ? std::string("_") + disturbance_name(disturbance) : "");
     std::ofstream f(s.out + "/fig7_" + name + ".dat");
     for (const auto& [it, rate] : pts) f << it << " " << rate << "\n";
-    char b[256];
-    std::snprintf(b, sizeof b, "'fig7_%s.dat' using ($1 == 0 ? 0.5 : $1):2 with linespoints lw 2 pt 7 dt %d lc %d title '%s%s'",
-                  name.c_str(), key.second ? 2 : 1, key.first == planner::Init::kLearned ? 7 : 6,
-                  planner::init_name(key.first), key.second ? ", fixed phase durations" : "");
+    char b[320];
+    std::snprintf(b, sizeof b, "'fig7_%s.dat' using ($1 == 0 ? 0.5 : $1):2 with linespoints lw 2 pt %d dt %d lc %d title '%s%s%s%s'",
+                  name.c_str(), 7 + static_cast<int>(disturbance), fixed ? 2 : 1,
+                  init == planner::Init::kLearned ? 7 : 6, planner::init_name(init),
+                  fixed ? ", fixed phase durations" : "", disturbed ? ", " : "", disturbed ? disturbance_name(disturbance) : "");
     plots.push_back(b);
-    ++k;
   }
   return run_gnuplot(s.out, [&](std::FILE* f) {
     std::fprintf(f, "set terminal pngcairo size 900,600 font ',11' noenhanced\nset output 'fig7.png'\n"
@@ -314,6 +354,7 @@ void report(const Suite& s, bool json) {
         .field("init", planner::init_name(p.init))
         .field("phases", p.fixed_phases ? "fixed" : "optimized")
         .field("iterations", p.iterations)
+        .field("disturbance", disturbance_name(p.disturbance))
         .field("runs", st.runs)
         .field("successes", st.successes)
         .field("success_rate", st.rate())
@@ -334,12 +375,12 @@ void report(const Suite& s, bool json) {
   }
   std::printf("stride eval %s, seed %llu, %lld tasks: success of the executed plans\n", s.env_name.c_str(),
               static_cast<unsigned long long>(s.seed), static_cast<long long>(s.tasks));
-  std::printf("%-10s %-9s %5s %6s %8s  %s\n", "init", "phases", "iters", "runs", "success", "failures");
+  std::printf("%-10s %-9s %5s %-11s %6s %8s  %s\n", "init", "phases", "iters", "disturbance", "runs", "success", "failures");
   for (const auto& [p, st] : stats) {
     std::string fails;
     for (const auto& [kind, n] : st.failures) fails += kind + " " + std::to_string(n) + "  ";
-    std::printf("%-10s %-9s %5d %6d %7.1f%%  %s\n", planner::init_name(p.init), p.fixed_phases ? "fixed" : "optimized",
-                p.iterations, st.runs, 100.0 * st.rate(), fails.c_str());
+    std::printf("%-10s %-9s %5d %-11s %6d %7.1f%%  %s\n", planner::init_name(p.init), p.fixed_phases ? "fixed" : "optimized",
+                p.iterations, disturbance_name(p.disturbance), st.runs, 100.0 * st.rate(), fails.c_str());
   }
   std::printf("%s\n", plotted ? ("plot: " + s.out + "/fig7.png").c_str() : "plot: gnuplot failed");
 }
@@ -378,6 +419,10 @@ int verb_eval(int argc, char** argv) {
       .option("jobs", "J", "worker processes", "2")
       .option("shard", "K/N", "this machine's share of the tasks", "0/1")
       .option("duration", "SECONDS", "how long each walk operates (the stand-up and the plan fit)", "13")
+      .option("disturbances", "LIST",
+              "what each walk is put through besides: none, push (100 N sideways for 0.2 s at walk+2.5 s), sighting "
+              "(the pallet first seen 5 cm and 5 degrees off: with --obstacle-source apriltag), wet_box (the first "
+              "box's friction 0.4), drops (2 % of the drives' replies lost)", "none")
       .option("obstacle-source", "given|apriltag",
               "the pallets: the planner takes the pallet's pose as given (the planner and controller alone), or "
               "from the camera's AprilTags (perception too)", "given")
@@ -423,6 +468,23 @@ int verb_eval(int argc, char** argv) {
     }
   }
   const std::string phases = args.get_choice("phases", {"optimized", "fixed", "both"});
+  std::vector<Disturbance> disturbances;
+  std::stringstream ds(args.get("disturbances"));
+  while (std::getline(ds, item, ',')) {
+    const std::optional<Disturbance> d = parse_disturbance(item);
+    if (!d || std::find(disturbances.begin(), disturbances.end(), *d) != disturbances.end()) {
+      throw UsageError("--disturbances '" + args.get("disturbances") +
+                       "': expected distinct items of none, push, sighting, wet_box, drops");
+    }
+    if (s.env == terrain::TerrainKind::kFlat && (*d == Disturbance::kSighting || *d == Disturbance::kWetBox)) {
+      throw UsageError("--disturbances " + item + ": flat ground has no pallet");
+    }
+    if (*d == Disturbance::kSighting && s.obstacle_source != "apriltag") {
+      throw UsageError("--disturbances sighting: the pallet is seen with --obstacle-source apriltag only");
+    }
+    disturbances.push_back(*d);
+  }
+  if (disturbances.empty()) throw UsageError("--disturbances: empty");
   for (planner::Init init : inits) {
     for (bool fixed : {false, true}) {
       if ((fixed && phases == "optimized") || (!fixed && phases == "fixed")) continue;
@@ -430,7 +492,9 @@ int verb_eval(int argc, char** argv) {
         if (phases == "fixed") throw UsageError("--phases fixed: the learned initializers are for optimized phase durations");
         continue;  // the learned nets are for the full problem only
       }
-      for (int cap : caps) s.points.push_back({init, fixed, cap});
+      for (int cap : caps) {
+        for (Disturbance d : disturbances) s.points.push_back({init, fixed, cap, d});
+      }
     }
   }
   // Held out: not the seed the shipped net of this terrain was trained on.

@@ -32,4 +32,17 @@ TEST(EvalTest, RefusesTheNetsTrainingSeed) {
   EXPECT_NE(o.out.find("held-out"), std::string::npos) << o.out;
 }
 
+// A disturbance the terrain or the obstacle source cannot carry is refused, naming it.
+TEST(EvalTest, RefusesDisturbancesItCannotApply) {
+  const std::string out = " --out " + ::testing::TempDir() + "stride_eval_refused";
+  for (const std::string& args : {std::string("eval --env flat --disturbances wet_box"),
+                                  std::string("eval --env double_pallet --disturbances none,sighting"),
+                                  std::string("eval --env double_pallet --disturbances push,push"),
+                                  std::string("eval --env double_pallet --disturbances wind")}) {
+    const Output o = run_stride(args + out);
+    EXPECT_EQ(o.exit_code, 2) << args << ": " << o.out;
+    EXPECT_NE(o.out.find("--disturbances"), std::string::npos) << o.out;
+  }
+}
+
 }  // namespace

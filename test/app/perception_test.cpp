@@ -179,6 +179,20 @@ TEST(PerceptionTest, PlansWithThePalletWhereTheCameraSeesIt) {
   EXPECT_EQ(raw.height(), 480);
 }
 
+// A first sighting made off on purpose (--sighting-error, the suites' disturbance): the plan is
+// asked for with the pallet 5 cm along its heading and 5 degrees off; the camera's own estimate
+// stays where the pallet is.
+TEST(PerceptionTest, AFirstSightingMadeOffIsWhatThePlannerGets) {
+  const Output o = run_stride("run --scenario double_pallet --init learned --sighting-error 0.05,5 --no-smoother "
+                              "--duration 4 --json --log-root " + run_dir("sighting"));
+  EXPECT_EQ(json_value(o.out, "plan_requested"), "true") << o.out;
+  EXPECT_NEAR(json_number(o.out, "planned_error_m"), 0.05, 0.006) << o.out;
+  EXPECT_NEAR(json_number(o.out, "planned_yaw_error_deg"), 5.0, 0.4) << o.out;
+  const std::string seen = o.out.substr(o.out.find("\"seen\""));
+  EXPECT_LT(json_number(seen, "error_m"), 0.01) << seen;
+  EXPECT_LT(json_number(seen, "yaw_error_deg"), 0.4) << seen;
+}
+
 // The same seed: the same frames, detections, pose and run, the smoother's corrections included
 // (in lockstep its solves are bounded by iterations alone and the ticks wait for them).
 TEST(PerceptionTest, TheSameSeedGivesTheSameFramesAndPose) {
@@ -222,7 +236,13 @@ TEST(PerceptionTest, OptionsOutsideTheirUseAreRefused) {
   for (const char* args : {"run --scenario flat --obstacle-source apriltag", "run --scenario stand --save-frames 3",
                            "run --scenario single_pallet --obstacle-source given --save-frames 2",
                            "run --scenario single_pallet --obstacle-source given --no-tags",
-                           "run --scenario single_pallet --save-frames 301"}) {
+                           "run --scenario single_pallet --save-frames 301",
+                           "run --scenario flat --sighting-error 0.05,5",
+                           "run --scenario double_pallet --obstacle-source given --sighting-error 0.05,5",
+                           "run --scenario double_pallet --sighting-error 0.5,5",
+                           "run --scenario double_pallet --sighting-error 0.05",
+                           "run --scenario flat --box-friction 0.4",
+                           "run --scenario double_pallet --target robot --box-friction 0.4"}) {
     const Output o = run_stride(args);
     EXPECT_EQ(o.exit_code, 2) << args << "\n" << o.out;
   }

@@ -91,6 +91,10 @@ struct PerceptionConfig {
   Eigen::Vector3d com_in_base = Eigen::Vector3d::Zero();
   double foot_radius = 0.0;
   int save_raw_frames = 0;  // the first N frames kept as they came (stride run --save-frames)
+  // A disturbance for the simulation's suites (stride run --sighting-error M,DEG): the pallet's
+  // pose of the first plan request is off by M along the pallet's heading and DEG in yaw, as a
+  // first detection from afar may be; later sightings are as seen.
+  double first_sighting_error_m = 0.0, first_sighting_error_rad = 0.0;
   core::RtConfig rt;        // the board's perception thread, or normal scheduling
   // Called on the thread as it ends, early (the camera failed) or at stop() (simulation: releases
   // the camera's lockstep, so the loop waits for no frame nobody reads).

@@ -95,6 +95,8 @@ struct RunSpec {
   // scenario's pose as given ("given"); flat ground has none.
   std::string obstacle_source = "given";
   int save_frames = 0;  // the first N camera frames kept as raw PGM in the run directory
+  // sim, apriltag: the first sighting's error handed to the planner (PerceptionConfig).
+  double sighting_error_m = 0.0, sighting_error_deg = 0.0;
 
   std::string target = "sim";  // sim or robot
   std::string controller = "wbc";  // wbc or pd

@@ -85,6 +85,9 @@ struct Terrain {
   TerrainKind kind = TerrainKind::kFlat;
   PalletPose pallet;
   FrictionPatch slip_patch{};
+  // The first box's own friction (every face of it; the simulator's only, like slip_patch), or
+  // negative: the run's. A wet or oily first step (stride run --box-friction).
+  double first_box_mu = -1.0;
   // The tags on the pallet; unset: default_tags(kind). An empty set is a pallet without tags.
   std::optional<TagSet> tags{};
 
