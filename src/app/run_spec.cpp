@@ -160,7 +160,7 @@ void add_run_options(Args& args) {
       .option("task", "X,Y,YAW",
               "a planned walk's start: flat, relative to the goal (default -1.5,0,0); the pallets, X back from "
               "the first step's edge, Y aside from the goal, YAW to the pallet's heading (default -1.0,0,0)")
-      .option("init", "INIT", "a planned walk's initial guess: heuristic or learned (built-in MLP)", "heuristic")
+      .option("init", "INIT", "a planned walk's initial guess: heuristic or learned (built-in MLP) (default: learned on the pallets, heuristic on flat ground and with --phases fixed)")
       .option("iterations", "N", "a planned walk: cap the online optimization at N iterations (0: the guess as it is) and walk the capped plan")
       .option("phases", "optimized|fixed", "a planned walk: optimize the phase durations or keep the gait's (heuristic only)", "optimized")
       .option("box", "X,Y,Z", "flat: half extents of the planner's kinematic box (experiment)")
@@ -314,10 +314,14 @@ RunSpec run_spec_from(const Args& args) {
     } catch (const std::invalid_argument& e) {
       throw UsageError(std::string("--task: ") + e.what() + " (scenario " + s.scenario + ")");
     }
-    s.init = args.get_choice("init", {"heuristic", "learned"}) == "learned" ? planner::Init::kLearned
-                                                                             : planner::Init::kHeuristic;
+    const bool fixed_phases = args.get_choice("phases", {"optimized", "fixed"}) == "fixed";
+    // The main job (the pallets) plans from the learned guess; the learned nets are for optimized
+    // phase durations only.
+    const bool learned = args.has("init") ? args.get_choice("init", {"heuristic", "learned"}) == "learned"
+                                          : s.pallets() && !fixed_phases;
+    s.init = learned ? planner::Init::kLearned : planner::Init::kHeuristic;
     if (args.has("iterations")) s.iterations = static_cast<int>(args.get_int("iterations", 0, 10000));
-    if (args.get_choice("phases", {"optimized", "fixed"}) == "fixed") s.variant = nlp::Variant::kFixPhases;
+    if (fixed_phases) s.variant = nlp::Variant::kFixPhases;
     if (args.has("box")) {
       if (s.pallets()) throw UsageError("--box: an experiment of the flat scenario");
       s.box = args.get_triple("box");
