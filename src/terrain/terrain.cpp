@@ -84,14 +84,25 @@ TagSet default_tags(TerrainKind kind) {
       (void)ok;  // 3 <= kMaxTags
     }
   };
+  // And three on the first box's top behind its edge, IDs 10 on: the camera looks over the face's
+  // tags from closer than about 0.74 m (docs/vision.md), and sees these instead.
+  auto across_top = [&](int first_id, double size_m, double top_z) {
+    for (int k = 0; k < 3; ++k) {
+      const bool ok = tags.push_back(top_tag(first_id + k, size_m, -kPalletLength / 2 + kTopTagSetBackM,
+                                             0.35 * (1 - k), top_z));
+      (void)ok;  // 6 <= kMaxTags
+    }
+  };
   switch (kind) {
     case TerrainKind::kFlat:
       break;
     case TerrainKind::kSinglePallet:
       across_face(0, 0.12, kSinglePalletHeight);
+      across_top(10, 0.12, kSinglePalletHeight);
       break;
     case TerrainKind::kDoublePallet:
       across_face(3, 0.10, kDoubleFirstHeight);
+      across_top(13, 0.10, kDoubleFirstHeight);
       break;
   }
   return tags;

@@ -10,28 +10,39 @@
 namespace stride::terrain {
 namespace {
 
-TEST(TerrainTagsTest, DefaultTagsLieOnTheStepFaceFacingTheRobot) {
+// Three tags on the step face, facing the robot, and three on the first box's top behind its
+// edge, facing up (IDs 10 above the face's), each whole on its surface with its white border.
+TEST(TerrainTagsTest, DefaultTagsLieOnTheStepFaceAndTheFirstTop) {
   for (auto [kind, height] : {std::pair{TerrainKind::kSinglePallet, kSinglePalletHeight},
                               std::pair{TerrainKind::kDoublePallet, kDoubleFirstHeight}}) {
     const TagSet tags = default_tags(kind);
-    ASSERT_EQ(tags.size(), 3u);
+    ASSERT_EQ(tags.size(), 6u);
     std::set<int> ids;
-    for (const TagPlacement& t : tags) {
+    for (int k = 0; k < 6; ++k) {
+      const TagPlacement& t = tags[k];
       ids.insert(t.id);
       EXPECT_NEAR((t.rotation.transpose() * t.rotation - Eigen::Matrix3d::Identity()).norm(), 0.0,
                   1e-15);
       EXPECT_NEAR(t.rotation.determinant(), 1.0, 1e-15);
-      // z into the face (+x), y down, on the face plane.
-      EXPECT_NEAR((t.rotation.col(2) - Eigen::Vector3d::UnitX()).norm(), 0.0, 1e-15);
-      EXPECT_NEAR((t.rotation.col(1) + Eigen::Vector3d::UnitZ()).norm(), 0.0, 1e-15);
-      EXPECT_DOUBLE_EQ(t.position.x(), -kPalletLength / 2);
-      // The whole tag with its white border (10 of 8 cells) fits on the face.
-      const double half = t.size_m * 10.0 / 8.0 / 2.0;
-      EXPECT_GT(t.position.z() - half, 0.0);
-      EXPECT_LT(t.position.z() + half, height);
+      const double half = t.size_m * 10.0 / 8.0 / 2.0;  // with the white border (10 of 8 cells)
       EXPECT_LT(std::abs(t.position.y()) + half, kPalletWidth / 2);
+      if (k < 3) {
+        // z into the face (+x), y down, on the face plane.
+        EXPECT_NEAR((t.rotation.col(2) - Eigen::Vector3d::UnitX()).norm(), 0.0, 1e-15);
+        EXPECT_NEAR((t.rotation.col(1) + Eigen::Vector3d::UnitZ()).norm(), 0.0, 1e-15);
+        EXPECT_DOUBLE_EQ(t.position.x(), -kPalletLength / 2);
+        EXPECT_GT(t.position.z() - half, 0.0);
+        EXPECT_LT(t.position.z() + half, height);
+      } else {
+        EXPECT_EQ(t.id, tags[k - 3].id + 10);
+        // z into the top (down), on the first box's top, clear of its edge and within the box.
+        EXPECT_NEAR((t.rotation.col(2) + Eigen::Vector3d::UnitZ()).norm(), 0.0, 1e-15);
+        EXPECT_DOUBLE_EQ(t.position.z(), height);
+        EXPECT_GT(t.position.x() - half, -kPalletLength / 2);
+        EXPECT_LT(t.position.x() + half, -kPalletLength / 2 + kDoubleEdgeSpacing);
+      }
     }
-    EXPECT_EQ(ids.size(), 3u);
+    EXPECT_EQ(ids.size(), 6u);
   }
   EXPECT_EQ(default_tags(TerrainKind::kFlat).size(), 0u);
 }
@@ -53,7 +64,7 @@ TEST(TerrainTagsTest, TopTagFacesUp) {
 TEST(TerrainTagsTest, GivenTagsReplaceTheDefaults) {
   Terrain terrain;
   terrain.kind = TerrainKind::kSinglePallet;
-  EXPECT_EQ(terrain.tag_set().size(), 3u);
+  EXPECT_EQ(terrain.tag_set().size(), 6u);
   terrain.tags = TagSet{};
   EXPECT_EQ(terrain.tag_set().size(), 0u);
   ASSERT_TRUE(terrain.tags->push_back(front_face_tag(42, 0.1, -0.6, 0.0, 0.08)));

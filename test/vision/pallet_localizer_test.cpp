@@ -220,6 +220,28 @@ TEST(PalletLocalizerTest, AFitTooUncertainIsAmbiguous) {
   EXPECT_FALSE(localizer.estimate().valid);
 }
 
+// Closer than about 0.74 m the camera looks over the face's tags; the top's (docs/vision.md) place
+// the pallet alone, one tag or more of them, within 5 mm and 0.5 degrees in every frame.
+TEST(PalletLocalizerTest, TheTopTagsPlaceThePalletFromCloseUp) {
+  for (double angle : {0.0, 0.33, -0.33}) {
+    for (double lateral : {0.0, 0.3, -0.3}) {
+      for (double distance : {0.5, 0.6}) {
+        Rig rig(terrain::TerrainKind::kDoublePallet);
+        Eigen::Isometry3d base = test::base_facing_pallet(rig.truth.pallet, distance, angle);
+        const double h = rig.truth.pallet.yaw;
+        base.translation() += lateral * Eigen::Vector3d(-std::sin(h), std::cos(h), 0.0);
+        const TagDetections found = rig.detect(base);
+        ASSERT_FALSE(found.empty()) << angle << " " << lateral << " " << distance;
+        for (const TagDetection& d : found) EXPECT_GE(d.id, 13) << "a face tag seen from " << distance << " m";
+        const FrameResult r = rig.localizer.update(found, base, 0.0);
+        ASSERT_EQ(r.outcome, FrameOutcome::kAccepted) << angle << " " << lateral << " " << distance;
+        EXPECT_LT(rig.position_error(rig.localizer.estimate().pose), 0.005) << angle << " " << lateral << " " << distance;
+        EXPECT_LT(rig.yaw_error(rig.localizer.estimate().pose), 0.5 * M_PI / 180) << angle << " " << lateral << " " << distance;
+      }
+    }
+  }
+}
+
 TEST(PalletLocalizerTest, UpdateAllocatesNothing) {
   Rig rig(terrain::TerrainKind::kDoublePallet);
   const Eigen::Isometry3d base = test::base_facing_pallet(rig.truth.pallet, 1.5, 0.0);

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <set>
 #include <stdexcept>
 
 #include "stride/config/board.hpp"
@@ -21,6 +22,8 @@ const config::Calibration& calib() {
   return c;
 }
 
+// The face's three tags from 1 and 2 m, and from 1 m also the three on the first box's top (IDs
+// 10 above the face's), each decoded cleanly; nothing else.
 TEST(TagDetectorTest, FindsEachPalletsTagsWithTheirIds) {
   for (auto [kind, first_id] : {std::pair{terrain::TerrainKind::kSinglePallet, 0},
                                 std::pair{terrain::TerrainKind::kDoublePallet, 3}}) {
@@ -31,14 +34,18 @@ TEST(TagDetectorTest, FindsEachPalletsTagsWithTheirIds) {
     for (double distance : {1.0, 2.0}) {
       const Eigen::Isometry3d base = test::base_facing_pallet(terrain.pallet, distance, 0.0);
       TagDetections found;
-      EXPECT_EQ(
-          detector.detect(camera.render(sim::ExposureMotion::standing(base), 0).view(), found), 3);
-      ASSERT_EQ(found.size(), 3u);
-      for (int k = 0; k < 3; ++k) {
-        EXPECT_EQ(found[k].id, first_id + k);
-        EXPECT_EQ(found[k].hamming, 0);
-        EXPECT_GT(found[k].decision_margin, 50.0f);
+      const int n = detector.detect(camera.render(sim::ExposureMotion::standing(base), 0).view(), found);
+      EXPECT_EQ(n, static_cast<int>(found.size()));
+      std::set<int> ids;
+      for (const TagDetection& d : found) {
+        ids.insert(d.id);
+        EXPECT_EQ(d.hamming, 0) << d.id;
+        EXPECT_GT(d.decision_margin, 50.0f) << d.id;
       }
+      std::set<int> expected{first_id, first_id + 1, first_id + 2};
+      if (distance == 1.0) expected.insert({first_id + 10, first_id + 11, first_id + 12});
+      for (int id : ids) EXPECT_TRUE(id <= first_id + 2 || (id >= first_id + 10 && id <= first_id + 12)) << id;
+      for (int id : expected) EXPECT_TRUE(ids.count(id)) << id << " at " << distance << " m";
     }
   }
 }

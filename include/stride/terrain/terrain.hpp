@@ -68,10 +68,14 @@ using TagSet = core::FixedVector<TagPlacement, kMaxTags>;
 TagPlacement front_face_tag(int id, double size_m, double face_x, double y, double z);
 // A tag lying on a top surface at height top_z, its centre at (x, y), read from the -x side.
 TagPlacement top_tag(int id, double size_m, double x, double y, double top_z);
-// The tags each kind carries by default: three on the -x step face (none on flat ground).
-// single_pallet: IDs 0, 1, 2 of 0.12 m on the 0.165 m face; double_pallet: IDs 3, 4, 5 of 0.10 m
-// on the first box's 0.145 m face (the second box's 0.020 m riser holds none).
+// The tags each kind carries by default: three on the -x step face, then three of the same size on
+// the first box's top, kTopTagSetBackM behind its edge, IDs 10 above the face's (none on flat
+// ground). single_pallet: IDs 0, 1, 2 of 0.12 m on the 0.165 m face, 10, 11, 12 on top;
+// double_pallet: IDs 3, 4, 5 of 0.10 m on the first box's 0.145 m face (the second box's 0.020 m
+// riser holds none), 13, 14, 15 on its top.
 TagSet default_tags(TerrainKind kind);
+// The top tags' centres behind the first box's edge (m): their white border clear of the edge.
+inline constexpr double kTopTagSetBackM = 0.30;
 
 // A patch of the ground with a friction of its own (ice, a wet plate: the estimator's slip test,
 // docs/estimator.md): contacts whose point lies within `radius` of (x, y) horizontally take `mu`
