@@ -413,6 +413,7 @@ std::string report_json(const RunFacts& f, const RunVerdict& v) {
         .field("thread_pinned", f.planner_realtime.pinned)
         .end_object();
   }
+  write_replan(w, f);
   write_obstacle(w, f);
   write_timeline(w, f);
   write_threads(w, f);

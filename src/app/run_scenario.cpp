@@ -197,8 +197,11 @@ std::unique_ptr<sim::SimHardware> make_sim(const RunSpec& spec, const config::Bo
 // The planner of a planned walk: the task, the initializer, the costs on (a feasibility-only
 // plan is any point of the feasible set, which may raise the base to the edge of the legs'
 // reach; the costs make it one a robot can follow), the cap on its iterations.
-planner::PlannerConfig planner_config_for(const RunSpec& spec) {
+planner::PlannerConfig planner_config_for(const RunSpec& spec, bool realtime) {
   planner::PlannerConfig c;
+  // A replan must answer before its hand-over, 0.2 s or more ahead; in lockstep the loop waits
+  // for it, and a wall-time cap would make runs depend on the machine (docs/replanning.md).
+  if (realtime) c.replan_time_limit_s = 0.15;
   c.env = spec.plan_env;
   // Flat ground's plan is placed where the robot stands; a pallet's is planned in the world, with
   // the pallet as given, or (apriltag) where the perception thread sees it, which it tells with
@@ -226,7 +229,7 @@ PlannedWalk start_planning(const RunSpec& spec, const config::Board& board, cons
   PlannedWalk walk;
   const std::string init = planner::init_name(spec.init);
   try {
-    walk.planner = std::make_unique<planner::Planner>(planner_config_for(spec), nlp::robot_params_from_board(board));
+    walk.planner = std::make_unique<planner::Planner>(planner_config_for(spec, realtime), nlp::robot_params_from_board(board));
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--init ") + init + (spec.box ? " --box: " : ": ") + e.what());
   }
@@ -293,6 +296,7 @@ control::LoopConfig loop_config_for(const RunSpec& spec, const config::Board& bo
   // In lockstep simulation the loop waits for the plan at the hand-over, so a run does not depend
   // on how fast this machine plans (docs/architecture.md); with --realtime, as on the robot, not.
   c.wait_for_plan = lockstep;
+  c.replan_hz = spec.planned ? spec.replan_hz : 0.0;
   c.tick_budget_ns = static_cast<std::int64_t>(board.safety.tick_budget_us * 1e3);
   // On the robot a run of missed deadlines is a fault; in simulation they are counted only.
   c.deadline_misses_fault = robot ? board.safety.deadline_misses_fault : 0;
@@ -530,6 +534,8 @@ RunResult run_scenario(const RunSpec& spec) {
   RunResult result;
   result.log_dir = log_dir;
   if (walk.thread) result.plan = walk.thread->last_outcome();
+  planner::ReplanStats replans;
+  if (walk.thread) replans = walk.thread->replan_stats();
 
   const bool walked_plan = loop->has_plan();
   std::vector<std::string> frame_files;
@@ -562,6 +568,7 @@ RunResult run_scenario(const RunSpec& spec) {
   facts.truth = sim_hw ? &sim_hw->truth() : nullptr;
   facts.plan = walk.thread ? &result.plan : nullptr;
   facts.walked_plan = walked_plan ? &walk.mailbox->plan() : nullptr;
+  facts.replans = walk.thread ? &replans : nullptr;
   facts.realtime = rt;
   facts.operation_end_state = supervisor.stopping() ? supervisor.stop().from : supervisor.state();
   if (walk.thread) facts.planner_realtime = walk.thread->realtime();

@@ -31,7 +31,7 @@ void refuse_sim_options_on_robot(const Args& args) {
 
 // The options of a planned walk: given for another scenario, refused.
 void refuse_plan_options(const Args& args, const std::string& scenario) {
-  for (const char* name : {"task", "init", "box", "iterations", "phases", "obstacle-source", "save-frames", "sighting-error"}) {
+  for (const char* name : {"task", "init", "box", "iterations", "phases", "obstacle-source", "save-frames", "sighting-error", "replan"}) {
     if (args.given(name)) {
       throw UsageError(std::string("--") + name + ": only the flat and pallet scenarios plan a walk (scenario " +
                        scenario + ")");
@@ -161,6 +161,7 @@ void add_run_options(Args& args) {
               "a planned walk's start: flat, relative to the goal (default -1.5,0,0); the pallets, X back from "
               "the first step's edge, Y aside from the goal, YAW to the pallet's heading (default -1.0,0,0)")
       .option("init", "INIT", "a planned walk's initial guess: heuristic or learned (built-in MLP) (default: learned on the pallets, heuristic on flat ground and with --phases fixed)")
+      .option("replan", "off|HZ", "a planned walk: replan while walking at HZ of the plan's time, from the feet where they stand, each replan taking over 0.2 s or more ahead (docs/replanning.md)", "5")
       .option("iterations", "N", "a planned walk: cap the online optimization at N iterations (0: the guess as it is) and walk the capped plan")
       .option("phases", "optimized|fixed", "a planned walk: optimize the phase durations or keep the gait's (heuristic only)", "optimized")
       .option("box", "X,Y,Z", "flat: half extents of the planner's kinematic box (experiment)")
@@ -321,6 +322,14 @@ RunSpec run_spec_from(const Args& args) {
                                           : s.pallets() && !fixed_phases;
     s.init = learned ? planner::Init::kLearned : planner::Init::kHeuristic;
     if (args.has("iterations")) s.iterations = static_cast<int>(args.get_int("iterations", 0, 10000));
+    if (args.has("replan")) {
+      const std::string r = args.get("replan");
+      if (r == "off") {
+        s.replan_hz = 0.0;
+      } else {
+        s.replan_hz = args.get_double("replan", 0.5, 20.0);
+      }
+    }
     if (fixed_phases) s.variant = nlp::Variant::kFixPhases;
     if (args.has("box")) {
       if (s.pallets()) throw UsageError("--box: an experiment of the flat scenario");

@@ -50,20 +50,62 @@ bool ControlLoop::ready_for_plan() {
   if (!mailbox_) return true;  // nothing will come: hold the stance
   // Nothing asked for yet (the perception thread asks once it has seen the pallet): keep standing.
   if (mailbox_->requested() == 0) return false;
-  if (config_.wait_for_plan && mailbox_->pending()) {
-    waiting_.store(true, std::memory_order_release);
-    const std::int64_t w0 = core::now_ns();
-    mailbox_->wait_answered();
-    waited_ns_ += core::now_ns() - w0;  // simulated time stood still: not the tick's work
-    last_tick_end_ns_.store(core::now_ns(), std::memory_order_release);  // the wait is no stall
-    waiting_.store(false, std::memory_order_release);
-  }
+  if (config_.wait_for_plan && mailbox_->pending()) wait_for_planner();
   if (mailbox_->take()) {
     behaviour_->set_plan(&mailbox_->plan());
     has_plan_ = true;
     return true;
   }
   return !mailbox_->pending();  // answered without a plan: the whole-body controller holds
+}
+
+void ControlLoop::wait_for_planner() {
+  waiting_.store(true, std::memory_order_release);
+  const std::int64_t w0 = core::now_ns();
+  mailbox_->wait_answered();
+  waited_ns_ += core::now_ns() - w0;  // simulated time stood still: not the tick's work
+  last_tick_end_ns_.store(core::now_ns(), std::memory_order_release);  // the wait is no stall
+  waiting_.store(false, std::memory_order_release);
+}
+
+void ControlLoop::replan(double t) {
+  const double tp = behaviour_->plan_time(t);
+  if (tp < 0.0) return;
+  if (replan_pending_) {
+    if (tp + 1e-9 < replan_handover_s_) return;
+    // The hand-over's tick: the answer, if it is the plan asked for, takes over now (and the next
+    // request may go out in the same tick).
+    if (config_.wait_for_plan && mailbox_->pending()) wait_for_planner();
+    if (mailbox_->pending()) {
+      ++replans_.late;
+    } else if (mailbox_->published_id() == replan_id_ && mailbox_->take()) {
+      behaviour_->switch_plan(t, &mailbox_->plan());
+      ++replans_.taken;
+    } else {
+      ++replans_.refused;
+    }
+    replan_pending_ = false;
+  }
+  if (tp < next_replan_s_ || mailbox_->pending()) return;
+  const double period = 1.0 / config_.replan_hz;
+  while (next_replan_s_ <= tp) next_replan_s_ += period;
+  const wbc::PlanTable& plan = mailbox_->plan();
+  // The first base node replan_lead_s ahead, less the tick by which this one came late.
+  const double g = config_.replan_grid_s;
+  const double handover = std::ceil((tp + config_.replan_lead_s - dt_) / g - 1e-6) * g;
+  if (handover > plan.duration() - config_.replan_tail_s) return;
+  planner::ReplanRequest& r = mailbox_->replan_slot();
+  r.executing = plan.id();
+  r.now_s = tp;
+  r.handover_s = handover;
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    r.stance[leg] = behaviour_->contact_phase(leg) == wbc::ContactPhase::kStance;
+    r.foot[leg] = behaviour_->foot_position(leg);
+  }
+  replan_id_ = mailbox_->request_replan();
+  replan_pending_ = true;
+  replan_handover_s_ = handover;
+  ++replans_.requested;
 }
 
 void ControlLoop::check_deadline(std::int64_t start_ns, std::int64_t end_ns, double t,
@@ -118,6 +160,10 @@ void ControlLoop::tick() {
     supervisor_.hand_over(commands_);  // the stand's hold: what a first failed solve falls back to
     wbc_start_s_ = t;
     record_.handed_over = true;
+  }
+  if (config_.replan_hz > 0.0 && has_plan_ && mailbox_ && supervisor_.state() == ControlState::kWbc &&
+      !supervisor_.stopping()) {
+    replan(t);
   }
   std::int64_t wbc_ns = -1;
   if (supervisor_.state() == ControlState::kWbc) {

@@ -164,6 +164,9 @@ int FeasibilityStep::step(Eigen::Ref<Eigen::VectorXd> x) {
   s.nlp.constraints(x.data(), s.g.data());
   s.nlp.jacobian_values(x.data(), s.jac.data());
   const Eigen::VectorXd &gl = s.nlp.g_lower(), &gu = s.nlp.g_upper();
+  // The fixed variables as the bounds are now (a replan pins more of them: pin_prefix).
+  const Eigen::VectorXd &xl = s.nlp.x_lower(), &xu = s.nlp.x_upper();
+  for (int j = 0; j < s.n; ++j) s.fixed[j] = xl[j] == xu[j];
   for (int i = 0; i < s.m; ++i) {
     // An equality row's target is its value; a violated inequality's the bound it is past.
     const bool active = gl[i] == gu[i] || s.g[i] < gl[i] || s.g[i] > gu[i];

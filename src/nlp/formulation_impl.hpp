@@ -110,6 +110,9 @@ struct Formulation::Impl {
   int num_hull = 0;  // inner Bezier control points of the force segments with rows
 
   Eigen::VectorXd xl, xu, gl, gu;
+  // pin_prefix: the bounds without the pins (pins.cpp).
+  Eigen::VectorXd xl_free, xu_free, gl_free, gu_free;
+  bool pinned = false;
   std::vector<Block> blocks;
 
   // Jacobian pattern (CSR by row) and the accumulator.

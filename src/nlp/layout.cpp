@@ -312,6 +312,7 @@ void Formulation::Impl::find_pattern() {
 }
 
 void Formulation::set_task(const Task& task) {
+  unpin();
   Impl& s = *impl_;
   s.task = task;
   const double hc = s.robot.com_height();

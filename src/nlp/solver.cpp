@@ -298,4 +298,6 @@ const SolveResult& Solver::solve(const Eigen::Ref<const Eigen::VectorXd>& x0) {
 
 const SolveResult& Solver::result() const { return impl_->result; }
 
+void Solver::bounds_structure_changed() { impl_->built_for.reset(); }
+
 }  // namespace stride::nlp

@@ -50,4 +50,15 @@ bool sample_plan(nlp::Formulation& nlp, const Eigen::Ref<const Eigen::VectorXd>&
   return true;
 }
 
+Eigen::Vector3d foot_to_plan_frame(const nlp::Formulation& nlp, const Placement& placement,
+                                   const Eigen::Vector3d& world) {
+  const nlp::Task& task = nlp.task();
+  const double dyaw = placement.robot_yaw - task.start.z();
+  const Eigen::Matrix3d rz = Eigen::AngleAxisd(dyaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d start(task.start.x(), task.start.y(), 0.0);
+  const Eigen::Vector3d offset(placement.robot_position.x(), placement.robot_position.y(), 0.0);
+  const Eigen::Vector3d p = world - Eigen::Vector3d(0.0, 0.0, placement.foot_radius);
+  return rz.transpose() * (p - offset) + start;
+}
+
 }  // namespace stride::planner

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "stride/core/clock.hpp"
@@ -95,6 +96,7 @@ Planner::Parts Planner::make_parts(const PlannerConfig& config, const terrain::H
 
 void Planner::adopt(Parts&& parts) {
   solver_.reset();  // it refers to the problem it replaces
+  replan_solver_.reset();
   learned_ = std::move(parts.learned);
   problem_ = std::move(parts.problem);
   options_ = parts.options;
@@ -154,6 +156,44 @@ const nlp::SolveResult& Planner::plan(const Eigen::Vector3d& task) {
   set_task(task);
   guess(x0_);
   return solver_->solve(x0_);
+}
+
+const nlp::SolveResult& Planner::replan(const Eigen::Ref<const Eigen::VectorXd>& executed,
+                                        const ReplanInput& in) {
+  if (!replan_solver_) {
+    // The walk's own mode from the executed plan: a learned plan's projection (the nearest
+    // feasible plan to the one walked, no refinement), a heuristic plan's costed solve in one run
+    // (it starts at an optimum). docs/replanning.md has the iterations each took.
+    PlannerConfig config = config_;
+    config.max_iter = std::max(1, config_.replan_max_iter);
+    config.refine_above = std::numeric_limits<double>::infinity();
+    nlp::SolverOptions o = solver_options(config, problem_->spec(), nullptr);
+    o.two_phase = false;
+    o.time_limit_s = config_.replan_time_limit_s;
+    replan_solver_ = std::make_unique<nlp::Solver>(*problem_, o);
+  }
+  x0_ = executed;
+  problem_->pin_prefix(x0_.data(), in.handover_s);
+  for (int f = 0; f < nlp::kNumFeet; ++f) {
+    if (in.stance[f]) problem_->pin_stance_foothold(f, in.now_s, in.handover_s, in.foot[f], x0_.data());
+  }
+  replan_solver_->bounds_structure_changed();  // other variables pinned than last time
+  return replan_solver_->solve(x0_);
+}
+
+PlanJump plan_jump(nlp::Formulation& nlp, const Eigen::Ref<const Eigen::VectorXd>& a,
+                   const Eigen::Ref<const Eigen::VectorXd>& b, double t,
+                   const std::array<bool, 4>& skip_feet) {
+  const nlp::State sa = nlp.sample(a.data(), t), sb = nlp.sample(b.data(), t);
+  PlanJump j;
+  j.position = (sa.com - sb.com).norm();
+  j.velocity = (sa.com_velocity - sb.com_velocity).norm();
+  j.angle = (sa.euler - sb.euler).norm();
+  j.angular_rate = (sa.euler_rate - sb.euler_rate).norm();
+  for (int f = 0; f < nlp::kNumFeet; ++f) {
+    if (!skip_feet[f]) j.foot = std::max(j.foot, (sa.foot[f] - sb.foot[f]).norm());
+  }
+  return j;
 }
 
 double Planner::prepare(const Eigen::Ref<const Eigen::VectorXd>& x0) { return solver_->prepare(x0); }

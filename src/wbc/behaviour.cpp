@@ -260,9 +260,51 @@ void Behaviour::start(double t, const estimator::BaseState& base, const core::Jo
                       p_.plan_lowering_ramp_s);
   }
   clock_.clear();
+  clock_offset_ = 0.0;
   if (plan_ && on_steps()) {
     clock_.compute(*plan_, p_.plan_max_swing_acceleration, p_.plan_rate_ramp_s);
   }
+}
+
+double Behaviour::plan_time(double t) const {
+  const double e = t - t0_ - plan_delay_;
+  if (motion_ != Motion::kPlan || !plan_ || e < 0.0) return -1.0;
+  return clock_.at(e - clock_offset_).t;
+}
+
+void Behaviour::switch_plan(double t, const PlanTable* plan) {
+  if (!plan_ || !plan) return;
+  const double tp = plan_time(t);
+  reference_at(t);
+  const WbcReference before = ref_;
+  const PlanSample& old_sample = plan_->at(std::max(tp, 0.0));
+  std::array<bool, model::kNumFeet> swinging{};
+  for (int leg = 0; leg < model::kNumFeet; ++leg) swinging[leg] = !old_sample.contact[leg];
+  plan_ = plan;
+  if (on_steps() && p_.plan_reach_lowering) {
+    lowering_.compute(*plan_, hip_, reach_, p_.plan_reach_margin_m, p_.plan_max_lowering_m,
+                      p_.plan_lowering_ramp_s);
+  }
+  if (on_steps()) {
+    clock_.compute(*plan_, p_.plan_max_swing_acceleration, p_.plan_rate_ramp_s);
+    if (tp >= 0.0) clock_offset_ = t - t0_ - plan_delay_ - clock_.elapsed_at(tp);
+  }
+  reference_at(t);
+  PlanSwitchJump& j = max_jump_;
+  j.position_m = std::max(j.position_m, (ref_.base_position - before.base_position).norm());
+  j.velocity_m_s = std::max(j.velocity_m_s, (ref_.base_velocity - before.base_velocity).norm());
+  j.rotation_rad = std::max(
+      j.rotation_rad, Eigen::AngleAxisd(ref_.base_rotation * before.base_rotation.transpose()).angle());
+  j.angular_rad_s =
+      std::max(j.angular_rad_s, (ref_.base_angular_velocity - before.base_angular_velocity).norm());
+  // Swings under way in both plans (a foot lifting off between the hand-over instant and this
+  // tick starts from where it was measured standing: that is no jump of a swing).
+  const PlanSample& p = plan_->at(std::max(tp, 0.0));
+  for (int leg = 0; leg < model::kNumFeet; ++leg) {
+    if (p.contact[leg] || !swinging[leg]) continue;
+    j.foot_m = std::max(j.foot_m, (ref_.foot_position[leg] - before.foot_position[leg]).norm());
+  }
+  ++switches_;
 }
 
 void Behaviour::plan_steps_schedule(double tau, std::array<bool, model::kNumFeet>& stance,
@@ -357,7 +399,7 @@ void Behaviour::reference_at(double t) {
   } else if (motion_ == Motion::kPlan && plan_) {
     // The plan's clock, slowed where its swings are too fast (plan_max_swing_acceleration): its
     // rates scale by the clock's rate r, its accelerations by r^2 plus the rate's change.
-    const PlanClock::Value c = clock_.at(tau - plan_delay_);
+    const PlanClock::Value c = clock_.at(tau - plan_delay_ - clock_offset_);
     const double tp = c.t, r = c.rate, dr = c.drate * c.rate;
     const PlanSample& p = plan_->at(tp);
     const ReachProfile::Value low = lowering_.at(tp);
@@ -389,7 +431,7 @@ void Behaviour::contacts(double t, const core::JointState& joints) {
   if (motion_ == Motion::kPlan && plan_ && tau < plan_delay_) {
     plan_steps_schedule(tau, planned_stance, swing_s);
   } else if (motion_ == Motion::kPlan && plan_) {
-    const PlanClock::Value c = clock_.at(tau - plan_delay_);
+    const PlanClock::Value c = clock_.at(tau - plan_delay_ - clock_offset_);
     sample = &plan_->at(c.t);
     rate = c.rate;
     for (int leg = 0; leg < model::kNumFeet; ++leg) {

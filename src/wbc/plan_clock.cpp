@@ -55,6 +55,15 @@ double PlanClock::span() const {
   return elapsed_[n_ - 1] + std::max(0.0, duration_ - (n_ - 1) * kGridS);
 }
 
+double PlanClock::elapsed_at(double t) const {
+  if (n_ < 2 || t <= 0.0) return t;
+  const double g = t / kGridS;
+  const int i = static_cast<int>(g);
+  if (i >= n_ - 1) return elapsed_[n_ - 1] + (t - (n_ - 1) * kGridS);
+  const double f = g - i;
+  return elapsed_[i] + f * (elapsed_[i + 1] - elapsed_[i]);
+}
+
 PlanClock::Value PlanClock::at(double elapsed) const {
   Value v;
   if (n_ < 2) {

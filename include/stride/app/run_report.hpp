@@ -47,6 +47,7 @@ struct RunFacts {
   const sim::World* truth = nullptr;         // the simulation target's; null on the robot
   const planner::PlanOutcome* plan = nullptr;  // a planned scenario's; null otherwise
   const wbc::PlanTable* walked_plan = nullptr;  // the plan the controller walked, if any
+  const planner::ReplanStats* replans = nullptr;  // a planned walk's replans (the planner's side)
   control::ControlState operation_end_state = control::ControlState::kInit;  // when the stop began
   core::RtResult realtime;          // the control thread's
   core::RtResult planner_realtime;  // the planner thread's, with a plan
@@ -82,6 +83,8 @@ class JsonWriter;
 void write_obstacle(JsonWriter& w, const RunFacts& facts);
 // The report's "timeline" and "events", and its "threads" table (run_report_timeline.cpp).
 void write_timeline(JsonWriter& w, const RunFacts& facts);
+// The report's "replan" section (run_report_replan.cpp): a planned walk's replans.
+void write_replan(JsonWriter& w, const RunFacts& facts);
 void write_threads(JsonWriter& w, const RunFacts& facts);
 std::string report_json(const RunFacts& facts, const RunVerdict& verdict);
 void print_summary(const RunFacts& facts, const RunVerdict& verdict);

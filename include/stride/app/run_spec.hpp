@@ -88,6 +88,8 @@ struct RunSpec {
   Eigen::Vector3d task = Eigen::Vector3d(-1.5, 0.0, 0.0);
   planner::Init init = planner::Init::kHeuristic;
   std::optional<int> iterations;
+  // Replanning while walking at this rate of the plan's time (0: off; docs/replanning.md).
+  double replan_hz = 5.0;
   nlp::Variant variant = nlp::Variant::kFull;
   std::optional<Eigen::Vector3d> box;
   // Where a pallet walk's planner takes the pallet's pose from: the camera's frames and the tags

@@ -37,6 +37,11 @@ struct LoopConfig {
   // simulated time stands still meanwhile (so a run is the same whatever the machine's speed);
   // on the robot the robot keeps standing until the plan arrives.
   bool wait_for_plan = false;
+  // Replanning while walking (docs/replanning.md): a replan asked for every 1 / replan_hz s of
+  // the plan's time (0: never), to take over at the first base node (every replan_grid_s) at
+  // least replan_lead_s ahead and no later than replan_tail_s before the plan's end. In lockstep
+  // (wait_for_plan) the hand-over's tick waits for the answer; otherwise a late one is not used.
+  double replan_hz = 0.0, replan_lead_s = 0.2, replan_grid_s = 0.1, replan_tail_s = 0.5;
   // A tick's work longer than this misses its deadline where the target has no wall-clock
   // deadline (hal::Hardware::tick_deadline_ns() == 0).
   std::int64_t tick_budget_ns = 1'000'000;
@@ -114,12 +119,21 @@ class ControlLoop {
   // When the whole-body controller took over (s since start; negative: never).
   double wbc_start_s() const { return wbc_start_s_; }
   bool has_plan() const { return has_plan_; }
+  // Replans asked for, taken over, answered too late (not used) and answered without a plan.
+  struct ReplanCounts {
+    std::uint64_t requested = 0, taken = 0, late = 0, refused = 0;
+  };
+  const ReplanCounts& replans() const { return replans_; }
   // Ticks of operation (before the stop began) and in all.
   std::int64_t operating_ticks() const { return operating_ticks_; }
   std::int64_t ticks() const { return next_; }
 
  private:
   bool ready_for_plan();
+  // Lockstep: waits for the planner's answers, the wait left out of the tick's time.
+  void wait_for_planner();
+  // Replanning: asks for a replan at its times and hands over to it at its instant.
+  void replan(double t);
   // The estimator's tick: the contacts as the controllers have them, its faults to the supervisor.
   void estimate(double t, std::uint64_t tick);
   void check_deadline(std::int64_t start_ns, std::int64_t end_ns, double t, std::uint64_t tick);
@@ -144,6 +158,10 @@ class ControlLoop {
   std::int64_t missed_deadlines_ = 0, miss_run_ = 0, longest_miss_run_ = 0, skipped_periods_ = 0;
   double wbc_start_s_ = -1.0;
   bool has_plan_ = false;
+  ReplanCounts replans_;
+  bool replan_pending_ = false;
+  std::uint32_t replan_id_ = 0;
+  double replan_handover_s_ = 0.0, next_replan_s_ = 0.0;
   std::int64_t waited_ns_ = 0;  // this tick's lockstep wait for the plan
   std::atomic<std::int64_t> last_tick_end_ns_{0};
   std::atomic<bool> waiting_{false}, watchdog_{false};

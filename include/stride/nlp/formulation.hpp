@@ -176,8 +176,24 @@ class Formulation {
   void ease_into_fixed_base_states(Eigen::Ref<Eigen::VectorXd> x, double tau) const;
 
   // New start and goal: moves the bounds of the initial and final state (and in kFixFeet the
-  // fixed footholds). Does not allocate.
+  // fixed footholds); drops the pins (unpin). Does not allocate but after pins.
   void set_task(const Task& task);
+
+  // Replanning on the same time axis (docs/replanning.md): pins (lower bound = upper) every
+  // variable that shapes the base and the feet of plan x on [0, t_h] (a non-zero term in a
+  // value or rate at some t <= t_h), the landing foothold of a swing under way at t_h and the
+  // force nodes up to t_h, at x's values; keeps each free switch time after t_h; and frees the
+  // rows whose base and feet terms are all pinned (the past's: its rounding, or a foot measured
+  // off its plan, would make them infeasible). A solve from x then keeps the plan on [0, t_h]. Returns how many it pinned.
+  // Again: re-pins from the unpinned bounds. Allocates (the planner thread's).
+  int pin_prefix(const double* x, double t_h);
+  // After pin_prefix: the foothold of foot's stance in force at t (in x) pinned to p, and set in
+  // x; false (nothing changed) when the foot is not in stance at t or that stance ends by t_h
+  // (the swing after it has begun before the hand-over: moving its start would move the past).
+  bool pin_stance_foothold(int foot, double t, double t_h, const Eigen::Vector3d& p, double* x);
+  // The bounds as the task set them.
+  void unpin();
+  bool pinned() const;
   const Task& task() const;
 
   const Eigen::VectorXd& x_lower() const;

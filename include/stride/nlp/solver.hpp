@@ -152,6 +152,10 @@ class Solver {
   // result() holds its last run's outcome until the next solve.
   double prepare(const Eigen::Ref<const Eigen::VectorXd>& x0);
   const SolveResult& result() const;
+  // The problem's bounds changed in which variables are fixed or which rows are bounded
+  // (Formulation::pin_prefix, unpin): Ipopt re-uses its problem's structure between solves of one
+  // kind (warm_start_same_structure), so the next solve builds it again.
+  void bounds_structure_changed();
 
  private:
   struct Impl;

@@ -5,6 +5,8 @@
 // planner judged walkable (converged and feasible) are ever published.
 #pragma once
 
+#include <Eigen/Core>
+#include <array>
 #include <atomic>
 #include <cstdint>
 
@@ -12,6 +14,16 @@
 #include "stride/wbc/plan_table.hpp"
 
 namespace stride::planner {
+
+// A replan's request from the control thread (docs/replanning.md): the plan's time now and the
+// hand-over instant on the plan being executed, and the feet as the controller has them (world,
+// foot centres; stance: in its contact state machine's stance).
+struct ReplanRequest {
+  std::uint32_t executing = 0;  // PlanTable::id() of the plan in force
+  double now_s = 0.0, handover_s = 0.0;
+  std::array<bool, 4> stance{};
+  std::array<Eigen::Vector3d, 4> foot{};
+};
 
 class PlanMailbox {
  public:
@@ -28,6 +40,16 @@ class PlanMailbox {
   // The plan taken last (empty before the first).
   const wbc::PlanTable& plan() const noexcept { return plans_.read_buffer(); }
   std::uint64_t plans_taken() const noexcept { return taken_; }
+  // Replanning: the request's slot is the control thread's to fill while no request is pending;
+  // request_replan() hands it to the planner thread (no lock, no allocation) and returns its id.
+  ReplanRequest& replan_slot() noexcept { return replan_; }
+  std::uint32_t request_replan() noexcept {
+    replan_flag_.store(true, std::memory_order_release);
+    return next_request();
+  }
+  // The id (PlanTable::id) of the newest plan published: the control thread takes a replan only
+  // when it is the one it asked for, so a late answer is never walked.
+  std::uint32_t published_id() const noexcept { return published_id_.load(std::memory_order_acquire); }
 
   // --- any thread ---
   // Requests made and requests the planner has answered (with a plan or without one).
@@ -46,6 +68,7 @@ class PlanMailbox {
   // --- the planner thread ---
   wbc::PlanTable& write_slot() noexcept { return plans_.write_buffer(); }
   void publish() noexcept {
+    published_id_.store(plans_.write_buffer().id(), std::memory_order_release);
     plans_.publish();
     published_.fetch_add(1, std::memory_order_acq_rel);
   }
@@ -63,12 +86,18 @@ class PlanMailbox {
   void wait_request(std::uint32_t seen) const noexcept {
     requested_.wait(seen, std::memory_order_acquire);
   }
+  // Whether the newest request is a replan (then replan_slot() holds it); clears the mark.
+  bool take_replan_flag() noexcept { return replan_flag_.exchange(false, std::memory_order_acq_rel); }
+  const ReplanRequest& replan_request() const noexcept { return replan_; }
 
  private:
   core::TripleBuffer<wbc::PlanTable> plans_;
   std::uint64_t taken_ = 0;  // the control thread's
   std::atomic<std::uint32_t> requested_{0}, answered_{0};
   std::atomic<std::uint64_t> published_{0};
+  ReplanRequest replan_;
+  std::atomic<bool> replan_flag_{false};
+  std::atomic<std::uint32_t> published_id_{0};
 };
 
 }  // namespace stride::planner

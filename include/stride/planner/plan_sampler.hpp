@@ -24,5 +24,9 @@ struct Placement {
 // when the plan's horizon does not fit the table. Allocates nothing.
 bool sample_plan(nlp::Formulation& nlp, const Eigen::Ref<const Eigen::VectorXd>& x,
                  const Placement& placement, wbc::PlanTable& out);
+// The inverse of the table's mapping for a foot: a foot centre in the world to the NLP's contact
+// point in the plan's frame (for the current task).
+Eigen::Vector3d foot_to_plan_frame(const nlp::Formulation& nlp, const Placement& placement,
+                                   const Eigen::Vector3d& world);
 
 }  // namespace stride::planner

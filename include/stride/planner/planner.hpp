@@ -8,6 +8,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -57,7 +58,32 @@ struct PlannerConfig {
   std::string ipopt_options_file;
   double proximity_weight = 10.0;
   std::optional<double> projection_cost_weight;  // empty: nlp::projection_cost_weight(env)
+  // Replanning while walking (Planner::replan, docs/replanning.md): the costed solve from the
+  // executed plan, capped at this many iterations and this wall time (s; the robot's planner
+  // must answer before the hand-over; lockstep simulation leaves it at its default so that runs
+  // repeat).
+  int replan_max_iter = 30;
+  double replan_time_limit_s = 30.0;
 };
+
+// A replan's inputs: the hand-over instant (a base node time) and the feet measured in stance
+// (in the plan's frame, planner::to_plan_frame), each pinned where it stands when its stance in
+// force at now_s lasts past handover_s.
+struct ReplanInput {
+  double now_s = 0.0, handover_s = 0.0;
+  std::array<bool, 4> stance{};
+  std::array<Eigen::Vector3d, 4> foot{};
+};
+
+// The largest differences between two plans at one instant: base position (m), velocity (m/s),
+// orientation (rad, Euler angles), angular rate (rad/s, Euler rates) and feet not measured in
+// stance (m).
+struct PlanJump {
+  double position = 0.0, velocity = 0.0, angle = 0.0, angular_rate = 0.0, foot = 0.0;
+};
+PlanJump plan_jump(nlp::Formulation& nlp, const Eigen::Ref<const Eigen::VectorXd>& a,
+                   const Eigen::Ref<const Eigen::VectorXd>& b, double t,
+                   const std::array<bool, 4>& skip_feet = {});
 
 // The mode a configuration plans in (PlannerConfig::mode, or its default for the initializer).
 Mode mode_of(const PlannerConfig& config);
@@ -100,6 +126,12 @@ class Planner {
   const nlp::SolveResult& solve_or_guess(const Eigen::Ref<const Eigen::VectorXd>& x0);
   // set_task, guess and solve in one.
   const nlp::SolveResult& plan(const Eigen::Vector3d& task);
+  // Replans the executed plan `executed` (a solution of the current task) from in.handover_s on:
+  // the problem pinned on [0, handover_s] (nlp::Formulation::pin_prefix), the measured stance
+  // feet pinned where they stand, then the costed solve from there (replan_max_iter,
+  // replan_time_limit_s; the replanning solver is built on the first call, on this thread). The
+  // pins stay until the next set_task or replan.
+  const nlp::SolveResult& replan(const Eigen::Ref<const Eigen::VectorXd>& executed, const ReplanInput& in);
   // nlp::Solver::prepare for this planner's solver (before the first solve, on its thread).
   double prepare(const Eigen::Ref<const Eigen::VectorXd>& x0);
   // Whether a result may be walked: converged, and feasible to the solver's tolerance.
@@ -133,6 +165,7 @@ class Planner {
   std::unique_ptr<learn::LearnedInitializer> learned_;
   nlp::SolverOptions options_;
   std::unique_ptr<nlp::Solver> solver_;
+  std::unique_ptr<nlp::Solver> replan_solver_;  // built by the first replan(), for problem_
   Eigen::Vector3d task_ = Eigen::Vector3d::Zero();
   Eigen::VectorXd x0_;
   nlp::SolveResult guess_result_;

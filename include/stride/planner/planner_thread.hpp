@@ -7,10 +7,12 @@
 #include <Eigen/Core>
 #include <atomic>
 #include <cstdint>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "stride/core/rt_thread.hpp"
 #include "stride/nlp/solver.hpp"
@@ -44,6 +46,17 @@ struct PlanOutcome {
   bool unconverged = false;  // published although not walkable (ThreadOptions::publish_unconverged)
 };
 
+// The replans' record (docs/replanning.md), for reports: the planner thread's side.
+struct ReplanStats {
+  std::uint32_t requests = 0, published = 0;
+  std::map<std::string, int> refused;  // why, and how often
+  std::vector<double> solve_ms;
+  std::vector<int> iterations;
+  // The largest differences at the hand-over between a published replan and the plan in force
+  // (nlp::State: CoM position and velocity, Euler angles and rates, feet not measured in stance).
+  PlanJump max_jump;
+};
+
 struct ThreadOptions {
   core::RtConfig rt;  // the thread's scheduling (default: normal)
   // Publish whatever the solve ends with, converged or not, as long as it samples to finite
@@ -69,11 +82,15 @@ class PlannerThread {
   void request(const PlanRequest& request);
   // The outcome of the newest answered request.
   PlanOutcome last_outcome() const;
+  // The replans so far (a copy; not the control thread's).
+  ReplanStats replan_stats() const;
   // What the thread's real-time set-up was granted (valid once a request has been answered).
   core::RtResult realtime() const;
 
  private:
   void loop();
+  void plan(std::uint32_t id, const PlanRequest& request);
+  void replan(std::uint32_t id);
 
   Planner& planner_;
   PlanMailbox& mailbox_;
@@ -82,6 +99,11 @@ class PlannerThread {
   PlanRequest request_;
   std::uint32_t task_id_ = 0;
   PlanOutcome outcome_;
+  ReplanStats replan_stats_;
+  // The thread's own: the last published plan's solution and id, and the one the control thread
+  // walks (the replans' starting point).
+  Eigen::VectorXd candidate_x_, executed_x_;
+  std::uint32_t candidate_id_ = 0, executed_id_ = 0;
   ThreadOptions options_;
   core::RtResult rt_;
   std::atomic<bool> stop_{false};

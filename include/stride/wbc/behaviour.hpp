@@ -7,6 +7,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 
 #include "stride/config/board.hpp"
 #include "stride/core/joints.hpp"
@@ -101,6 +102,21 @@ class Behaviour {
   // allocation. On a terrain of the plan's kind the feet walk from here on on the terrain the plan
   // was made for (PlanTable::pallet(): where the camera saw the pallet), not the one given.
   void set_plan(const PlanTable* plan);
+  // Replanning (docs/replanning.md): the plan's time at controller time t (negative while the
+  // re-stance steps or without a plan), and the hand-over to `plan`, which equals the plan in
+  // force up to now: from this tick on the reference follows it, the plan's time running on
+  // continuously (the clock's and the lowering's profiles recomputed for it). Real-time safe.
+  double plan_time(double t) const;
+  void switch_plan(double t, const PlanTable* plan);
+  // The largest jumps of the reference at a hand-over so far: base position and swing feet (m),
+  // base velocity (m/s), base orientation (rad), angular velocity (rad/s); and the hand-overs.
+  struct PlanSwitchJump {
+    double position_m = 0.0, velocity_m_s = 0.0, rotation_rad = 0.0, angular_rad_s = 0.0, foot_m = 0.0;
+  };
+  const PlanSwitchJump& max_switch_jump() const { return max_jump_; }
+  std::uint64_t plan_switches() const { return switches_; }
+  // Where the controller has foot `leg` after the last tick (world, foot centre).
+  const Eigen::Vector3d& foot_position(int leg) const { return controller_.data().foot_position[leg]; }
   // The terrain the feet walk on (null: flat ground at z = 0), for touchdowns on top of a box and
   // swings over its edge; it must outlive the behaviour. Start-up only. On a terrain with steps
   // the plan's swings follow the controller's own paths (own_swings_on_steps), with the WBC's swing
@@ -197,6 +213,9 @@ class Behaviour {
   std::array<Eigen::Vector3d, model::kNumFeet> hip_{};  // HFE joints in base axes
   ReachProfile lowering_;  // kPlan: the base reference's lowering (plan_reach_lowering)
   PlanClock clock_;        // kPlan: the plan's time against the controller's
+  double clock_offset_ = 0.0;  // the controller's time the clock starts later (switch_plan)
+  PlanSwitchJump max_jump_;
+  std::uint64_t switches_ = 0;
   std::array<Eigen::Vector3d, model::kNumFeet> swing_start_{};  // where each swing lifted off
   model::JointVector tau_cmd_ = model::JointVector::Zero();
   double pos_err_ = 0.0, rot_err_deg_ = 0.0;

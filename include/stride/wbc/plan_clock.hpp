@@ -27,6 +27,8 @@ class PlanClock {
     double t = 0.0, rate = 1.0, drate = 0.0;
   };
   Value at(double elapsed) const;
+  // The inverse of at(): the controller's time since the plan's start at plan time t.
+  double elapsed_at(double t) const;
   // The controller's time the whole plan takes (the plan's duration when never slowed).
   double span() const;
   double slowest() const { return slowest_; }

@@ -66,7 +66,18 @@ class PlanTable {
   terrain::TerrainKind terrain_kind() const { return kind_; }
   const terrain::PalletPose& pallet() const { return pallet_; }
 
+  // Which plan this is (the planner's request that made it) and, for a replan, the instant of
+  // the plan in force from which it takes over (equal to it before; 0: a first plan).
+  void set_origin(std::uint32_t id, double handover_s) {
+    id_ = id;
+    handover_s_ = handover_s;
+  }
+  std::uint32_t id() const { return id_; }
+  double handover_s() const { return handover_s_; }
+
  private:
+  std::uint32_t id_ = 0;
+  double handover_s_ = 0.0;
   terrain::TerrainKind kind_ = terrain::TerrainKind::kFlat;
   terrain::PalletPose pallet_;
   std::vector<PlanSample> samples_;  // sized once, to the capacity
