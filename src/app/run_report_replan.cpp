@@ -34,6 +34,9 @@ void write_replan(JsonWriter& w, const RunFacts& f) {
       .field("published", static_cast<long>(s.published))
       .field("taking_over", static_cast<long>(c.taken))
       .field("late", static_cast<long>(c.late));
+  long refused = 0;
+  for (const auto& [why, n] : s.refused) refused += n;
+  w.field("refused_total", refused);
   w.key("refused").begin_object();
   for (const auto& [why, n] : s.refused) w.field(why, n);
   w.end_object();

@@ -212,6 +212,7 @@ planner::PlannerConfig planner_config_for(const RunSpec& spec, bool realtime) {
   c.variant = spec.variant;
   c.box_half = spec.box;
   if (spec.iterations) c.max_iter = *spec.iterations;
+  if (spec.replan_iterations) c.replan_max_iter = *spec.replan_iterations;
   return c;
 }
 

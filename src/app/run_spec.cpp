@@ -31,7 +31,7 @@ void refuse_sim_options_on_robot(const Args& args) {
 
 // The options of a planned walk: given for another scenario, refused.
 void refuse_plan_options(const Args& args, const std::string& scenario) {
-  for (const char* name : {"task", "init", "box", "iterations", "phases", "obstacle-source", "save-frames", "sighting-error", "replan"}) {
+  for (const char* name : {"task", "init", "box", "iterations", "phases", "obstacle-source", "save-frames", "sighting-error", "replan", "replan-iterations"}) {
     if (args.given(name)) {
       throw UsageError(std::string("--") + name + ": only the flat and pallet scenarios plan a walk (scenario " +
                        scenario + ")");
@@ -162,6 +162,7 @@ void add_run_options(Args& args) {
               "the first step's edge, Y aside from the goal, YAW to the pallet's heading (default -1.0,0,0)")
       .option("init", "INIT", "a planned walk's initial guess: heuristic or learned (built-in MLP) (default: learned on the pallets, heuristic on flat ground and with --phases fixed)")
       .option("replan", "off|HZ", "a planned walk: replan while walking at HZ of the plan's time, from the feet where they stand, each replan taking over 0.2 s or more ahead (docs/replanning.md)", "5")
+      .option("replan-iterations", "N", "a planned walk: cap each replan at N iterations (default 30; a replan not converged by then leaves the plan in force)")
       .option("iterations", "N", "a planned walk: cap the online optimization at N iterations (0: the guess as it is) and walk the capped plan")
       .option("phases", "optimized|fixed", "a planned walk: optimize the phase durations or keep the gait's (heuristic only)", "optimized")
       .option("box", "X,Y,Z", "flat: half extents of the planner's kinematic box (experiment)")
@@ -322,6 +323,7 @@ RunSpec run_spec_from(const Args& args) {
                                           : s.pallets() && !fixed_phases;
     s.init = learned ? planner::Init::kLearned : planner::Init::kHeuristic;
     if (args.has("iterations")) s.iterations = static_cast<int>(args.get_int("iterations", 0, 10000));
+    if (args.has("replan-iterations")) s.replan_iterations = static_cast<int>(args.get_int("replan-iterations", 1, 1000));
     if (args.has("replan")) {
       const std::string r = args.get("replan");
       if (r == "off") {

@@ -161,10 +161,11 @@ const nlp::SolveResult& Planner::plan(const Eigen::Vector3d& task) {
 const nlp::SolveResult& Planner::replan(const Eigen::Ref<const Eigen::VectorXd>& executed,
                                         const ReplanInput& in) {
   if (!replan_solver_) {
-    // The walk's own mode from the executed plan: a learned plan's projection (the nearest
-    // feasible plan to the one walked, no refinement), a heuristic plan's costed solve in one run
-    // (it starts at an optimum). docs/replanning.md has the iterations each took.
+    // The projection of the executed plan with the measured feet: the nearest feasible plan to
+    // the one walked (no refinement), whatever the initializer (docs/replanning.md: the costed
+    // solve from a learned plan did not converge in 30 iterations).
     PlannerConfig config = config_;
+    config.mode = Mode::kProject;
     config.max_iter = std::max(1, config_.replan_max_iter);
     config.refine_above = std::numeric_limits<double>::infinity();
     nlp::SolverOptions o = solver_options(config, problem_->spec(), nullptr);

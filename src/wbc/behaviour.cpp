@@ -261,9 +261,26 @@ void Behaviour::start(double t, const estimator::BaseState& base, const core::Jo
   }
   clock_.clear();
   clock_offset_ = 0.0;
+  blend_from_ = -1e9;
+  blend_z_ = blend_dz_ = 0.0;
   if (plan_ && on_steps()) {
     clock_.compute(*plan_, p_.plan_max_swing_acceleration, p_.plan_rate_ramp_s);
   }
+}
+
+ReachProfile::Value Behaviour::lowering_at(double tp) const {
+  ReachProfile::Value v = lowering_.at(tp);
+  // (From the hand-over on: the new clock gives its plan time to rounding, hence the 1 ms.)
+  const double T = p_.plan_lowering_ramp_s;
+  if (!(T > 0.0) || tp < blend_from_ - 1e-3 || tp >= blend_from_ + T) return v;
+  const double u = std::max(0.0, (tp - blend_from_) / T);
+  // d0 (1 - s(u)) + d1 T h(u), h = u (1 - u)^2: the offset and its rate at u = 0, none at u = 1.
+  const Smooth s = smoothstep(u);
+  const double h = u * (1.0 - u) * (1.0 - u), dh = 1.0 - 4.0 * u + 3.0 * u * u, ddh = -4.0 + 6.0 * u;
+  v.z += blend_z_ * (1.0 - s.s) + blend_dz_ * T * h;
+  v.dz += -blend_z_ * s.ds / T + blend_dz_ * dh;
+  v.ddz += -blend_z_ * s.dds / (T * T) + blend_dz_ * ddh / T;
+  return v;
 }
 
 double Behaviour::plan_time(double t) const {
@@ -282,8 +299,15 @@ void Behaviour::switch_plan(double t, const PlanTable* plan) {
   for (int leg = 0; leg < model::kNumFeet; ++leg) swinging[leg] = !old_sample.contact[leg];
   plan_ = plan;
   if (on_steps() && p_.plan_reach_lowering) {
+    // The new plan's lowering differs where its stance feet do (measured ones): the difference
+    // at the hand-over fades out over the lowering's ramp instead of jumping.
+    const ReachProfile::Value old_low = lowering_at(tp);
     lowering_.compute(*plan_, hip_, reach_, p_.plan_reach_margin_m, p_.plan_max_lowering_m,
                       p_.plan_lowering_ramp_s);
+    const ReachProfile::Value new_low = lowering_.at(tp);
+    blend_from_ = tp;
+    blend_z_ = old_low.z - new_low.z;
+    blend_dz_ = old_low.dz - new_low.dz;
   }
   if (on_steps()) {
     clock_.compute(*plan_, p_.plan_max_swing_acceleration, p_.plan_rate_ramp_s);
@@ -402,7 +426,7 @@ void Behaviour::reference_at(double t) {
     const PlanClock::Value c = clock_.at(tau - plan_delay_ - clock_offset_);
     const double tp = c.t, r = c.rate, dr = c.drate * c.rate;
     const PlanSample& p = plan_->at(tp);
-    const ReachProfile::Value low = lowering_.at(tp);
+    const ReachProfile::Value low = lowering_at(tp);
     const Eigen::Vector3d v = p.base_velocity - Eigen::Vector3d(0.0, 0.0, low.dz);
     ref_.base_position = p.base_position - Eigen::Vector3d(0.0, 0.0, low.z);
     ref_.base_velocity = r * v;

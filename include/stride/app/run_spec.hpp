@@ -90,6 +90,7 @@ struct RunSpec {
   std::optional<int> iterations;
   // Replanning while walking at this rate of the plan's time (0: off; docs/replanning.md).
   double replan_hz = 5.0;
+  std::optional<int> replan_iterations;  // the replans' iteration cap (experiments, tests)
   nlp::Variant variant = nlp::Variant::kFull;
   std::optional<Eigen::Vector3d> box;
   // Where a pallet walk's planner takes the pallet's pose from: the camera's frames and the tags

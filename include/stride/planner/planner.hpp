@@ -58,7 +58,7 @@ struct PlannerConfig {
   std::string ipopt_options_file;
   double proximity_weight = 10.0;
   std::optional<double> projection_cost_weight;  // empty: nlp::projection_cost_weight(env)
-  // Replanning while walking (Planner::replan, docs/replanning.md): the costed solve from the
+  // Replanning while walking (Planner::replan, docs/replanning.md): the projection of the
   // executed plan, capped at this many iterations and this wall time (s; the robot's planner
   // must answer before the hand-over; lockstep simulation leaves it at its default so that runs
   // repeat).
@@ -128,9 +128,10 @@ class Planner {
   const nlp::SolveResult& plan(const Eigen::Vector3d& task);
   // Replans the executed plan `executed` (a solution of the current task) from in.handover_s on:
   // the problem pinned on [0, handover_s] (nlp::Formulation::pin_prefix), the measured stance
-  // feet pinned where they stand, then the costed solve from there (replan_max_iter,
-  // replan_time_limit_s; the replanning solver is built on the first call, on this thread). The
-  // pins stay until the next set_task or replan.
+  // feet pinned where they stand, then the projection from there onto the constraints (the
+  // nearest feasible plan to the executed one; replan_max_iter, replan_time_limit_s; the
+  // replanning solver is built on the first call, on this thread). The pins stay until the next
+  // set_task or replan.
   const nlp::SolveResult& replan(const Eigen::Ref<const Eigen::VectorXd>& executed, const ReplanInput& in);
   // nlp::Solver::prepare for this planner's solver (before the first solve, on its thread).
   double prepare(const Eigen::Ref<const Eigen::VectorXd>& x0);

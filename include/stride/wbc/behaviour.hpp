@@ -161,6 +161,8 @@ class Behaviour {
 
  private:
   void reference_at(double t);
+  // The base reference's lowering at plan time tp, with a hand-over's difference fading out.
+  ReachProfile::Value lowering_at(double tp) const;
   // kPlan: the re-stance steps onto the plan's start footholds before its clock runs.
   void plan_steps_reference(double tau);
   // The step schedule at tau since start: planned stance and swing progress per foot.
@@ -214,6 +216,9 @@ class Behaviour {
   ReachProfile lowering_;  // kPlan: the base reference's lowering (plan_reach_lowering)
   PlanClock clock_;        // kPlan: the plan's time against the controller's
   double clock_offset_ = 0.0;  // the controller's time the clock starts later (switch_plan)
+  // switch_plan: the old plan's lowering against the new one's at the hand-over (plan time
+  // blend_from_), faded out over plan_lowering_ramp_s (lowering_at).
+  double blend_from_ = -1e9, blend_z_ = 0.0, blend_dz_ = 0.0;
   PlanSwitchJump max_jump_;
   std::uint64_t switches_ = 0;
   std::array<Eigen::Vector3d, model::kNumFeet> swing_start_{};  // where each swing lifted off
