@@ -185,6 +185,7 @@ Outcome walk(const Suite& s, const Item& item) {
   if (spec.pallets()) spec.obstacle_source = s.obstacle_source;
   spec.init = item.point.init;
   spec.iterations = item.point.iterations;
+  spec.replan_hz = 0.0;  // the paper's Fig. 7 walks each plan open loop (and resumed outcomes stay comparable)
   spec.variant = item.point.fixed_phases ? nlp::Variant::kFixPhases : nlp::Variant::kFull;
   spec.duration_s = s.duration_s;
   spec.seed = s.seed + static_cast<std::uint64_t>(item.index);
