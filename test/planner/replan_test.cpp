@@ -1,12 +1,18 @@
 // Replanning on the executed plan's time axis: a replan with nothing changed gives the plan back,
-// one after a stance foot moved converges and meets the executed plan at the hand-over.
+// one after a stance foot moved converges and meets the executed plan at the hand-over; the
+// planner thread's answers through the mailbox.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cstdio>
 
+#include <vector>
+
 #include "../nlp/anymal_robot.hpp"
+#include "stride/core/alloc_counter.hpp"
+#include "stride/planner/plan_mailbox.hpp"
 #include "stride/planner/planner.hpp"
+#include "stride/planner/planner_thread.hpp"
 
 namespace stride::planner {
 namespace {
@@ -85,6 +91,76 @@ INSTANTIATE_TEST_SUITE_P(
     Terrains, ReplanTest,
     ::testing::Values(Case{terrain::TerrainKind::kFlat, Eigen::Vector3d(-1.0, 0.3, 0.2)},
                       Case{terrain::TerrainKind::kDoublePallet, Eigen::Vector3d(-1.0, 0.1, 0.1)}));
+
+}  // namespace
+}  // namespace stride::planner
+
+namespace stride::planner {
+namespace {
+
+// The planner thread's side: a replan asked for through the mailbox's slot (as the control thread
+// asks, allocating nothing) comes back as a table equal to the plan in force up to the hand-over
+// and marked with it; a replan of a plan the planner did not make is refused and leaves the
+// mailbox's newest plan as it was.
+TEST(ReplanThreadTest, AnswersThroughTheMailboxAndRefusesAPlanItDidNotMake) {
+  ASSERT_TRUE(core::allocation_hooks_linked());
+  const double dt = 0.0025;
+  PlanMailbox mailbox(dt);
+  PlannerConfig config;
+  config.init = Init::kLearned;
+  Planner planner(config, nlp::test_support::anymal_robot());
+  PlannerThread thread(planner, mailbox, Placement{Eigen::Vector3d(0.3, -0.2, 0.0), 0.1, 0.03});
+  thread.request(Eigen::Vector3d(-1.0, 0.3, 0.2));
+  mailbox.wait_answered();
+  ASSERT_TRUE(mailbox.take());
+  const std::uint32_t first = mailbox.plan().id();
+  EXPECT_EQ(mailbox.plan().handover_s(), 0.0);
+  // A copy of the first plan's base up to the hand-over (the take below hands its slot back).
+  const double handover = 1.5;
+  const int n = static_cast<int>(handover / dt);
+  std::vector<Eigen::Vector3d> base(n + 1);
+  for (int k = 0; k <= n; ++k) base[k] = mailbox.plan().at(k * dt).base_position;
+
+  std::uint32_t id = 0;
+  {
+    core::AllocationScope scope;
+    ReplanRequest& r = mailbox.replan_slot();
+    r.executing = first;
+    r.now_s = 1.3;
+    r.handover_s = handover;
+    r.stance = {};
+    id = mailbox.request_replan();
+    EXPECT_EQ(scope.count(), 0u) << "asking allocates nothing";
+  }
+  mailbox.wait_answered();
+  {
+    core::AllocationScope scope;
+    EXPECT_EQ(mailbox.published_id(), id);
+    ASSERT_TRUE(mailbox.take());
+    EXPECT_EQ(scope.count(), 0u) << "taking allocates nothing";
+  }
+  const wbc::PlanTable& replan = mailbox.plan();
+  EXPECT_EQ(replan.id(), id);
+  EXPECT_EQ(replan.handover_s(), handover);
+  double diff = 0.0;
+  for (int k = 0; k <= n; ++k) diff = std::max(diff, (replan.at(k * dt).base_position - base[k]).norm());
+  EXPECT_LT(diff, 1e-9);
+  ReplanStats stats = thread.replan_stats();
+  EXPECT_EQ(stats.requests, 1u);
+  EXPECT_EQ(stats.published, 1u);
+
+  // A plan in force the planner never made (its id unknown): refused, nothing published.
+  mailbox.replan_slot().executing = 999;
+  const std::uint32_t stranger = mailbox.request_replan();
+  mailbox.wait_answered();
+  EXPECT_NE(mailbox.published_id(), stranger);
+  EXPECT_EQ(mailbox.published_id(), id);
+  EXPECT_FALSE(mailbox.take()) << "the plan in force stays";
+  stats = thread.replan_stats();
+  EXPECT_EQ(stats.requests, 2u);
+  EXPECT_EQ(stats.published, 1u);
+  EXPECT_EQ(stats.refused.count("the plan in force is not one the planner made"), 1u);
+}
 
 }  // namespace
 }  // namespace stride::planner
