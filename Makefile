@@ -65,14 +65,15 @@ bench: build
 # 100 iterations, walked in simulation (build/eval/<env>/fig7.png, eval.json; about an hour per
 # pallet terrain on 2 cores; resumable).
 # Then the main job's suite: the double pallet seen by the camera, learned at 5 iterations, under
-# each disturbance (build/eval/main_job).
+# each disturbance, open loop and replanning at 5 Hz side by side (build/eval/main_job).
 EVAL_TASKS ?= 100
 eval: build
 	for env in single_pallet double_pallet flat; do \
 	  $(BUILD)/stride eval --env $$env --tasks $(EVAL_TASKS) --seed 1001 --jobs $(JOBS) --out $(BUILD)/eval/$$env || exit 1; \
 	done
 	$(BUILD)/stride eval --env double_pallet --tasks $(EVAL_TASKS) --seed 1001 --jobs $(JOBS) --iterations 5 \
-	  --init learned --obstacle-source apriltag --disturbances none,push,sighting,wet_box,drops --out $(BUILD)/eval/main_job
+	  --init learned --obstacle-source apriltag --disturbances none,push,sighting,wet_box,drops --replan off,5 \
+	  --out $(BUILD)/eval/main_job
 
 # The paper's Fig. 5 on this machine: the single-pallet climb planned without and with the
 # analytic costs, contact forces and base angular velocity side by side (build/fig5/fig5.png).

@@ -50,17 +50,20 @@ std::optional<Disturbance> parse_disturbance(const std::string& name) {
   return std::nullopt;
 }
 
-// One point of the figure: an initializer, a phase variant, a cap, a disturbance.
+// One point of the figure: an initializer, a phase variant, a cap, a disturbance, and whether the
+// walk replans (the rate, 0: open loop, the paper's Fig. 7).
 struct Point {
   planner::Init init = planner::Init::kLearned;
   bool fixed_phases = false;
   int iterations = 5;
   Disturbance disturbance = Disturbance::kNone;
+  int replan_hz = 0;
   bool operator<(const Point& o) const {
-    return std::tie(init, fixed_phases, iterations, disturbance) <
-           std::tie(o.init, o.fixed_phases, o.iterations, o.disturbance);
+    return std::tie(init, fixed_phases, iterations, disturbance, replan_hz) <
+           std::tie(o.init, o.fixed_phases, o.iterations, o.disturbance, o.replan_hz);
   }
 };
+std::string replan_name(int hz) { return hz == 0 ? "off" : std::to_string(hz); }
 
 struct Item {
   Point point;
@@ -100,10 +103,10 @@ std::string failure_kind(const RunResult& r) {
 
 std::string outcome_line(const Outcome& o) {
   char b[256];
-  std::snprintf(b, sizeof b, "%s %d %d %lld %d %s %.6g %.6g %s\n", planner::init_name(o.point.init),
+  std::snprintf(b, sizeof b, "%s %d %d %lld %d %s %.6g %.6g %s %d\n", planner::init_name(o.point.init),
                 o.point.fixed_phases ? 1 : 0, o.point.iterations, static_cast<long long>(o.index),
                 o.success ? 1 : 0, o.kind.empty() ? "-" : o.kind.c_str(), o.pos_rms, o.rot_rms,
-                disturbance_name(o.point.disturbance));
+                disturbance_name(o.point.disturbance), o.point.replan_hz);
   return b;
 }
 
@@ -115,10 +118,12 @@ std::optional<Outcome> parse_outcome(const std::string& line) {
   Outcome o;
   if (!(in >> init >> fixed >> o.point.iterations >> index >> success >> kind >> o.pos_rms >> o.rot_rms)) return std::nullopt;
   std::string disturbance;
-  if (in >> disturbance) {  // lines without one are undisturbed walks
+  if (in >> disturbance) {  // lines without one are undisturbed walks, open loop
     const std::optional<Disturbance> d = parse_disturbance(disturbance);
     if (!d) return std::nullopt;
     o.point.disturbance = *d;
+    int hz = 0;
+    if (in >> hz) o.point.replan_hz = hz;
   }
   o.point.init = init == "learned" ? planner::Init::kLearned : planner::Init::kHeuristic;
   o.point.fixed_phases = fixed != 0;
@@ -185,7 +190,7 @@ Outcome walk(const Suite& s, const Item& item) {
   if (spec.pallets()) spec.obstacle_source = s.obstacle_source;
   spec.init = item.point.init;
   spec.iterations = item.point.iterations;
-  spec.replan_hz = 0.0;  // the paper's Fig. 7 walks each plan open loop (and resumed outcomes stay comparable)
+  spec.replan_hz = item.point.replan_hz;  // 0 (the default): open loop, as the paper's Fig. 7 walks its plans
   spec.variant = item.point.fixed_phases ? nlp::Variant::kFixPhases : nlp::Variant::kFull;
   spec.duration_s = s.duration_s;
   spec.seed = s.seed + static_cast<std::uint64_t>(item.index);
@@ -312,23 +317,26 @@ std::map<Point, Stats> aggregate(const Suite& s) {
 
 bool write_fig7(const Suite& s, const std::map<Point, Stats>& stats) {
   // One data file per line of the figure: iterations, success %.
-  std::map<std::tuple<planner::Init, bool, Disturbance>, std::vector<std::pair<int, double>>> lines;
+  std::map<std::tuple<planner::Init, bool, Disturbance, int>, std::vector<std::pair<int, double>>> lines;
   for (const auto& [p, st] : stats) {
-    lines[{p.init, p.fixed_phases, p.disturbance}].push_back({p.iterations, 100.0 * st.rate()});
+    lines[{p.init, p.fixed_phases, p.disturbance, p.replan_hz}].push_back({p.iterations, 100.0 * st.rate()});
   }
   std::vector<std::string> plots;
   for (const auto& [key, pts] : lines) {
-    const auto& [init, fixed, disturbance] = key;
+    const auto& [init, fixed, disturbance, replan_hz] = key;
     const bool disturbed = disturbance != Disturbance::kNone;
+    const std::string replan = replan_hz ? ", replanning " + std::to_string(replan_hz) + " Hz" : "";
     const std::string name = std::string(planner::init_name(init)) + (fixed ? "_fixed" : "_optimized") +
-                             (disturbed ? std::string("_") + disturbance_name(disturbance) : "");
+                             (disturbed ? std::string("_") + disturbance_name(disturbance) : "") +
+                             (replan_hz ? "_replan" + std::to_string(replan_hz) : "");
     std::ofstream f(s.out + "/fig7_" + name + ".dat");
     for (const auto& [it, rate] : pts) f << it << " " << rate << "\n";
-    char b[320];
-    std::snprintf(b, sizeof b, "'fig7_%s.dat' using ($1 == 0 ? 0.5 : $1):2 with linespoints lw 2 pt %d dt %d lc %d title '%s%s%s%s'",
-                  name.c_str(), 7 + static_cast<int>(disturbance), fixed ? 2 : 1,
+    char b[384];
+    std::snprintf(b, sizeof b, "'fig7_%s.dat' using ($1 == 0 ? 0.5 : $1):2 with linespoints lw 2 pt %d dt %d lc %d title '%s%s%s%s%s'",
+                  name.c_str(), 7 + static_cast<int>(disturbance), fixed ? 2 : (replan_hz ? 3 : 1),
                   init == planner::Init::kLearned ? 7 : 6, planner::init_name(init),
-                  fixed ? ", fixed phase durations" : "", disturbed ? ", " : "", disturbed ? disturbance_name(disturbance) : "");
+                  fixed ? ", fixed phase durations" : "", disturbed ? ", " : "", disturbed ? disturbance_name(disturbance) : "",
+                  replan.c_str());
     plots.push_back(b);
   }
   return run_gnuplot(s.out, [&](std::FILE* f) {
@@ -356,6 +364,7 @@ void report(const Suite& s, bool json) {
         .field("phases", p.fixed_phases ? "fixed" : "optimized")
         .field("iterations", p.iterations)
         .field("disturbance", disturbance_name(p.disturbance))
+        .field("replan", replan_name(p.replan_hz))
         .field("runs", st.runs)
         .field("successes", st.successes)
         .field("success_rate", st.rate())
@@ -376,12 +385,14 @@ void report(const Suite& s, bool json) {
   }
   std::printf("stride eval %s, seed %llu, %lld tasks: success of the executed plans\n", s.env_name.c_str(),
               static_cast<unsigned long long>(s.seed), static_cast<long long>(s.tasks));
-  std::printf("%-10s %-9s %5s %-11s %6s %8s  %s\n", "init", "phases", "iters", "disturbance", "runs", "success", "failures");
+  std::printf("%-10s %-9s %5s %-11s %6s %6s %8s  %s\n", "init", "phases", "iters", "disturbance", "replan", "runs", "success",
+              "failures");
   for (const auto& [p, st] : stats) {
     std::string fails;
     for (const auto& [kind, n] : st.failures) fails += kind + " " + std::to_string(n) + "  ";
-    std::printf("%-10s %-9s %5d %-11s %6d %7.1f%%  %s\n", planner::init_name(p.init), p.fixed_phases ? "fixed" : "optimized",
-                p.iterations, disturbance_name(p.disturbance), st.runs, 100.0 * st.rate(), fails.c_str());
+    std::printf("%-10s %-9s %5d %-11s %6s %6d %7.1f%%  %s\n", planner::init_name(p.init), p.fixed_phases ? "fixed" : "optimized",
+                p.iterations, disturbance_name(p.disturbance), replan_name(p.replan_hz).c_str(), st.runs, 100.0 * st.rate(),
+                fails.c_str());
   }
   std::printf("%s\n", plotted ? ("plot: " + s.out + "/fig7.png").c_str() : "plot: gnuplot failed");
 }
@@ -424,6 +435,8 @@ int verb_eval(int argc, char** argv) {
               "what each walk is put through besides: none, push (100 N sideways for 0.2 s at walk+2.5 s), sighting "
               "(the pallet first seen 5 cm and 5 degrees off: with --obstacle-source apriltag), wet_box (the first "
               "box's friction 0.4), drops (2 % of the drives' replies lost)", "none")
+      .option("replan", "LIST", "off, or the rates (Hz, whole numbers 1..20) to replan each walk at while walking, e.g. off,5: "
+              "both side by side (off: open loop, as the paper's Fig. 7)", "off")
       .option("obstacle-source", "given|apriltag",
               "the pallets: the planner takes the pallet's pose as given (the planner and controller alone), or "
               "from the camera's AprilTags (perception too)", "given")
@@ -486,6 +499,18 @@ int verb_eval(int argc, char** argv) {
     disturbances.push_back(*d);
   }
   if (disturbances.empty()) throw UsageError("--disturbances: empty");
+  std::vector<int> replans;
+  std::stringstream rs(args.get("replan"));
+  while (std::getline(rs, item, ',')) {
+    char* end = nullptr;
+    const long hz = item == "off" ? 0 : std::strtol(item.c_str(), &end, 10);
+    if ((item != "off" && (item.empty() || *end != '\0' || hz < 1 || hz > 20)) ||
+        std::find(replans.begin(), replans.end(), static_cast<int>(hz)) != replans.end()) {
+      throw UsageError("--replan '" + args.get("replan") + "': expected distinct items of off and whole rates 1..20 (Hz)");
+    }
+    replans.push_back(static_cast<int>(hz));
+  }
+  if (replans.empty()) throw UsageError("--replan: empty");
   for (planner::Init init : inits) {
     for (bool fixed : {false, true}) {
       if ((fixed && phases == "optimized") || (!fixed && phases == "fixed")) continue;
@@ -494,7 +519,9 @@ int verb_eval(int argc, char** argv) {
         continue;  // the learned nets are for the full problem only
       }
       for (int cap : caps) {
-        for (Disturbance d : disturbances) s.points.push_back({init, fixed, cap, d});
+        for (Disturbance d : disturbances) {
+          for (int hz : replans) s.points.push_back({init, fixed, cap, d, hz});
+        }
       }
     }
   }

@@ -43,6 +43,12 @@ TEST(EvalTest, RefusesDisturbancesItCannotApply) {
     EXPECT_EQ(o.exit_code, 2) << args << ": " << o.out;
     EXPECT_NE(o.out.find("--disturbances"), std::string::npos) << o.out;
   }
+  for (const std::string& args : {std::string("eval --env flat --replan off,off"), std::string("eval --env flat --replan 50"),
+                                  std::string("eval --env flat --replan 2.5")}) {
+    const Output o = run_stride(args + out);
+    EXPECT_EQ(o.exit_code, 2) << args << ": " << o.out;
+    EXPECT_NE(o.out.find("--replan"), std::string::npos) << o.out;
+  }
 }
 
 }  // namespace
