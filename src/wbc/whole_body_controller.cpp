@@ -199,9 +199,9 @@ WholeBodyController::Sizes WholeBodyController::sizes_of(const WbcReference& ref
 }
 
 // Level 1: equations of motion (base rows) and stance feet at rest; torque and force bounds and
-// the swing joints' speed bound.
-void WholeBodyController::level1_rows(const model::TangentVector& v, const WbcReference& ref,
-                                      const Sizes& s) {
+// the swing joints' speed bound (with swing_position_limits, also towards their position limits).
+void WholeBodyController::level1_rows(const model::ConfigVector& q, const model::TangentVector& v,
+                                      const WbcReference& ref, const Sizes& s) {
   WbcWorkspace& w = *ws_;
   const model::MassMatrix& m = data_.mass_matrix;
   const model::TangentVector& h = data_.nle;
@@ -242,7 +242,8 @@ void WholeBodyController::level1_rows(const model::TangentVector& v, const WbcRe
     const int r = 2 * model::kNj + 6 * k;
     const int c = model::kNv + 3 * k;
     // A slipping foot may push less: its normal force is capped near half its share.
-    const bool slipping = data_.foot_velocity[leg].head<2>().norm() > params_.slip_velocity;
+    const bool slipping = data_.foot_velocity[leg].head<2>().norm() > params_.slip_velocity &&
+                          s.nc >= params_.slip_cap_min_stance;
     const double fz_max = slipping ? 0.5 * weight_share : params_.max_normal_force;
     w.ci(r, c + 2) = 1.0;
     w.ci0[r] = -params_.min_normal_force;
@@ -267,10 +268,21 @@ void WholeBodyController::level1_rows(const model::TangentVector& v, const WbcRe
       const double limit = params_.swing_velocity_limit[joint];
       if (!std::isfinite(limit)) continue;
       const double qd = std::clamp(v[6 + joint], -limit, limit);
+      double up = limit - qd, down = limit + qd;  // qdd <= up / horizon, qdd >= -down / horizon
+      if (params_.swing_position_limits) {
+        // Towards a position limit no faster than its distance (less the margin) over
+        // position_time_s, within +-limit, so that the rows never contradict each other.
+        const double brake = -horizon * params_.position_brake_rad_s2;
+        const double qj = q[7 + joint], m = params_.position_margin_rad, tp = params_.position_time_s;
+        const double u = std::clamp((params_.joint_upper[joint] - m - qj) / tp, -limit, limit);
+        const double l = std::clamp((params_.joint_lower[joint] + m - qj) / tp, -limit, limit);
+        if (u < limit) up = std::min(up, std::max(u - qd, brake));
+        if (l > -limit) down = std::min(down, std::max(qd - l, brake));
+      }
       w.ci(row, 6 + joint) = -horizon;
-      w.ci0[row++] = limit - qd;
+      w.ci0[row++] = up;
       w.ci(row, 6 + joint) = horizon;
-      w.ci0[row++] = limit + qd;
+      w.ci0[row++] = down;
     }
   }
 }
@@ -383,7 +395,7 @@ const WbcOutput& WholeBodyController::update(const model::ConfigVector& q,
   model::foot_kinematics(model_, data_, q, v);
   const Sizes s = sizes_of(ref);
   out_.stance_feet = s.nc;
-  level1_rows(v, ref, s);
+  level1_rows(q, v, ref, s);
   solve_level1(s);
   solve_level2(q, v, ref, s);
   solve_level3(ref, s);

@@ -285,6 +285,75 @@ TEST_F(WbcTest, SwingJointSpeedsStayWithinTheirLimit) {
   }
 }
 
+TEST_F(WbcTest, SwingJointsNearTheirPositionLimitDoNotRunIntoIt) {
+  // A swinging knee 0.1 rad short of its (flexed) limit, asked to fold on at 6 rad/s: with the
+  // position rows it may not speed towards the limit, and brakes; without them it folds on.
+  model::ConfigVector q = standing();
+  const int leg = 1, knee = model_->leg_joints[leg][2];
+  WbcParams params;
+  params.swing_velocity_limit = model::JointVector::Constant(10.0);
+  params.max_swing_acceleration = std::numeric_limits<double>::infinity();
+  params.joint_lower = model::JointVector::Constant(-2.7);
+  params.joint_upper = model::JointVector::Constant(2.7);
+  WholeBodyController free_wbc(*model_, params);
+  params.swing_position_limits = true;
+  WholeBodyController limited(*model_, params);
+  q[7 + knee] = params.joint_lower[knee] + 0.1;
+  model::Data d(*model_);
+  model::foot_jacobians(*model_, d, q);
+  model::TangentVector v = model::TangentVector::Zero();
+  v[6 + knee] = -6.0;
+  WbcReference ref = hold(q);
+  ref.stance = {true, false, true, true};
+  ref.foot_velocity[leg] = -8.0 * d.foot_jacobian[leg].col(6 + knee);
+  ref.foot_position[leg] = d.foot_position[leg] + 0.05 * ref.foot_velocity[leg];
+  const WbcOutput free_out = free_wbc.update(q, v, ref);
+  ASSERT_TRUE(free_out.ok());
+  EXPECT_LT(free_out.qdd[6 + knee], 0.0) << "the case must drive the knee towards its limit";
+  const WbcOutput& out = limited.update(q, v, ref);
+  ASSERT_TRUE(out.ok()) << to_string(out.level[0]) << " " << to_string(out.level[1]);
+  EXPECT_LT(dynamics_residual(q, v, out, ref), 1e-6);
+  // Within the margin already: the knee must brake, by at most the brake's deceleration.
+  EXPECT_GE(out.qdd[6 + knee], params.position_brake_rad_s2 - 1e-6);
+  // Far from its limits the leg swings as without the rows.
+  q[7 + knee] = standing()[7 + knee];
+  model::foot_jacobians(*model_, d, q);
+  v[6 + knee] = 0.0;
+  ref.foot_velocity[leg] = 0.5 * d.foot_jacobian[leg].col(6 + knee);
+  ref.foot_position[leg] = d.foot_position[leg];
+  const WbcOutput far_free = free_wbc.update(q, v, ref);
+  const WbcOutput& far = limited.update(q, v, ref);
+  ASSERT_TRUE(far.ok());
+  EXPECT_LT((far.qdd - far_free.qdd).norm(), 1e-6 * (1.0 + far_free.qdd.norm()));
+}
+
+TEST_F(WbcTest, ASlippingFootKeepsItsLoadWhileFewerFeetStandThanTheCapNeeds) {
+  // Three feet stand and one of them slides: capped (the default) it may carry half its share at
+  // most; with slip_cap_min_stance 4 the cap waits for the fourth foot.
+  const model::ConfigVector q = standing();
+  model::Data d(*model_);
+  model::foot_jacobians(*model_, d, q);
+  WbcReference ref = hold(q);
+  ref.stance = {true, true, true, false};
+  ref.foot_position[3] = d.foot_position[3];
+  // The base moving sideways with the legs still: every stance foot slides at 0.3 m/s.
+  model::TangentVector v = model::TangentVector::Zero();
+  v[1] = 0.3;
+  WbcParams params;
+  WholeBodyController capped(*model_, params);
+  params.slip_cap_min_stance = 4;
+  WholeBodyController waits(*model_, params);
+  const double share = model_->total_mass * 9.81 / 3.0;
+  const WbcOutput capped_out = capped.update(q, v, ref);
+  ASSERT_TRUE(capped_out.ok());
+  for (int leg = 0; leg < 3; ++leg) EXPECT_LE(capped_out.force[leg].z(), 0.5 * share + 1e-6) << leg;
+  const WbcOutput& out = waits.update(q, v, ref);
+  ASSERT_TRUE(out.ok());
+  double largest = 0.0;
+  for (int leg = 0; leg < 3; ++leg) largest = std::max(largest, out.force[leg].z());
+  EXPECT_GT(largest, 0.5 * share + 1.0);
+}
+
 TEST_F(WbcTest, UpdateDoesNotAllocate) {
   ASSERT_TRUE(core::allocation_hooks_linked());
   WbcParams params;  // with every row kind in use: the swing legs' speed bounds too

@@ -4,7 +4,8 @@
 // the levels below, so a lower level can never buy its objective with an infeasible torque or
 // force.
 //   1. floating-base equations of motion, stance feet do not accelerate; torque limits, friction
-//      pyramid and unilateral normal force; swing legs' joint speeds (swing_velocity_limit);
+//      pyramid and unilateral normal force; swing legs' joint speeds (swing_velocity_limit, and
+//      towards their position limits with swing_position_limits);
 //   2. base linear and angular acceleration (PD on the reference plus its feed-forward) and
 //      swing-foot acceleration;
 //   3. contact forces toward the reference forces (or toward small forces when there are none).
@@ -84,9 +85,21 @@ struct WbcParams {
   model::JointVector swing_velocity_limit =
       model::JointVector::Constant(std::numeric_limits<double>::infinity());
   double velocity_horizon_s = 0.02;
+  // With swing_position_limits, a swing joint's speed towards its position limit (joint_lower,
+  // joint_upper: the board's) is bounded too, by its distance from the limit less
+  // position_margin_rad over position_time_s, and one already faster may be made to brake, by at
+  // most position_brake_rad_s2: the swing-foot task gives way rather than a folding leg running
+  // into its limit (docs/wbc.md, "The pallets"). stride run sets it on a terrain with steps.
+  bool swing_position_limits = false;
+  model::JointVector joint_lower = model::JointVector::Constant(-std::numeric_limits<double>::infinity());
+  model::JointVector joint_upper = model::JointVector::Constant(std::numeric_limits<double>::infinity());
+  double position_margin_rad = 0.15, position_time_s = 0.05, position_brake_rad_s2 = 150.0;
   double regularization = 1e-9;  // relative to each level's scale: keeps its QP strictly convex
-  // Slipping: a stance foot faster than this (m/s) has its force bound lowered.
+  // Slipping: a stance foot faster than this (m/s) has its force bound lowered, while at least
+  // slip_cap_min_stance feet stand (with fewer the others cannot take its load: the base sinks,
+  // the foot unloads and slides further; stride run sets 4 on a terrain with steps, docs/wbc.md).
   double slip_velocity = 0.15;
+  int slip_cap_min_stance = 0;
   int max_qp_iterations = 60;  // working-set changes per QP: bounds the worst case
 };
 
@@ -126,7 +139,8 @@ class WholeBodyController {
     int nc = 0, n = 0, m1 = 0, mi = 0;  // stance feet, variables, level-1 equalities, inequalities
   };
   Sizes sizes_of(const WbcReference& ref) const;
-  void level1_rows(const model::TangentVector& v, const WbcReference& ref, const Sizes& s);
+  void level1_rows(const model::ConfigVector& q, const model::TangentVector& v,
+                   const WbcReference& ref, const Sizes& s);
   void solve_level1(const Sizes& s);
   void solve_level2(const model::ConfigVector& q, const model::TangentVector& v,
                     const WbcReference& ref, const Sizes& s);
