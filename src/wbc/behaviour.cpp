@@ -38,6 +38,12 @@ Eigen::Matrix3d yaw_rotation(double yaw) {
   return Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
 
+// A base rotation pitched nose up by `pitch` about its heading's lateral axis.
+Eigen::Matrix3d pitched(const Eigen::Matrix3d& base, double pitch) {
+  if (pitch == 0.0) return base;
+  return Eigen::AngleAxisd(-pitch, ReachProfile::lateral_axis(base)).toRotationMatrix() * base;
+}
+
 // The position of a leg's HFE joint in data (the joint's child body: joint index + 1).
 Eigen::Vector3d hfe_position(const model::Model& model, const model::Data& data, int leg) {
   return data.o_p[model.leg_joints[leg][1] + 1];
@@ -50,6 +56,8 @@ WbcParams wbc_params_for(const config::Board& board) {
   for (int j = 0; j < core::kNumJoints; ++j) {
     params.torque_limit[j] = board.joints[j].torque_limit_nm;
     params.swing_velocity_limit[j] = board.joints[j].velocity_limit_rad_s;
+    params.joint_lower[j] = board.joints[j].position_limit_rad.min;
+    params.joint_upper[j] = board.joints[j].position_limit_rad.max;
   }
   return params;
 }
@@ -100,6 +108,8 @@ void Behaviour::set_terrain(const terrain::HeightMap* terrain) {
   WbcParams& w = controller_.params();
   w.swing_task_weight = p_.step_swing_task_weight;
   w.max_swing_acceleration = p_.step_max_swing_acceleration;
+  w.swing_position_limits = p_.step_swing_position_limits;
+  w.slip_cap_min_stance = p_.step_slip_cap_min_stance;
 }
 
 double Behaviour::ground_at(const Eigen::Vector3d& p) const {
@@ -257,7 +267,7 @@ void Behaviour::start(double t, const estimator::BaseState& base, const core::Jo
   lowering_.clear();
   if (plan_ && on_steps() && p_.plan_reach_lowering) {
     lowering_.compute(*plan_, hip_, reach_, p_.plan_reach_margin_m, p_.plan_max_lowering_m,
-                      p_.plan_lowering_ramp_s);
+                      p_.plan_lowering_ramp_s, p_.plan_pitch_gain, p_.plan_max_pitch_rad);
   }
   clock_.clear();
   clock_offset_ = 0.0;
@@ -358,7 +368,8 @@ void Behaviour::plan_steps_reference(double tau) {
   ref_.base_velocity = db * dp;
   ref_.base_acceleration = ddb * dp;
   const Eigen::Matrix3d r0 = yaw_rotation(yaw0_);
-  const Eigen::AngleAxisd rot(p0.base_rotation * r0.transpose());
+  const Eigen::Matrix3d start = pitched(p0.base_rotation, lowering_.at(0.0).pitch);
+  const Eigen::AngleAxisd rot(start * r0.transpose());
   const Eigen::Vector3d phi = rot.angle() * rot.axis();  // world frame
   ref_.base_rotation = Eigen::AngleAxisd(b.s * rot.angle(), rot.axis()).toRotationMatrix() * r0;
   ref_.base_angular_velocity = db * phi;
@@ -432,9 +443,13 @@ void Behaviour::reference_at(double t) {
     ref_.base_velocity = r * v;
     ref_.base_acceleration =
         r * r * (p.base_acceleration - Eigen::Vector3d(0.0, 0.0, low.ddz)) + dr * v;
-    ref_.base_rotation = p.base_rotation;
-    ref_.base_angular_velocity = r * p.angular_velocity;
-    ref_.base_angular_acceleration = r * r * p.angular_acceleration + dr * p.angular_velocity;
+    // Pitched nose up by the posture's pitch about the heading's lateral axis (ReachProfile).
+    const Eigen::Vector3d lateral = ReachProfile::lateral_axis(p.base_rotation);
+    const Eigen::Vector3d w = p.angular_velocity - low.dpitch * lateral;
+    ref_.base_rotation = pitched(p.base_rotation, low.pitch);
+    ref_.base_angular_velocity = r * w;
+    ref_.base_angular_acceleration =
+        r * r * (p.angular_acceleration - low.ddpitch * lateral) + dr * w;
     ref_.force = p.force;
     // A slowed plan's forces are not those of its own accelerations: then none are followed.
     ref_.has_forces = tp < plan_->duration() && r > 0.999;

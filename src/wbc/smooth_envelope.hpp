@@ -6,6 +6,22 @@
 
 namespace stride::wbc {
 
+// out[i]: in[] smoothed with a raised cosine of half width w; a point outside [0, n) reads
+// `outside`, or with NaN the nearest end's value.
+inline void smooth_raised_cosine(const double* in, double* out, int n, int w, double outside) {
+  for (int i = 0; i < n; ++i) {
+    double sum = 0.0, wsum = 0.0;
+    for (int j = -w; j <= w; ++j) {
+      const double k = 1.0 + std::cos(M_PI * j / (w + 1));
+      const int at = i + j;
+      const bool inside = at >= 0 && at < n;
+      sum += k * (inside || std::isnan(outside) ? in[std::clamp(at, 0, n - 1)] : outside);
+      wsum += k;
+    }
+    out[i] = sum / wsum;
+  }
+}
+
 // out[i]: the largest (take_max) or smallest of in[j] for |j - i| <= w, smoothed with a raised
 // cosine of half width w, so never below (above) in[i]. In the smoothing a point outside [0, n)
 // reads `outside`, or with NaN the nearest end's value. scratch holds n values.
@@ -18,17 +34,7 @@ inline void smooth_envelope(const double* in, double* scratch, double* out, int 
     }
     scratch[i] = m;
   }
-  for (int i = 0; i < n; ++i) {
-    double sum = 0.0, wsum = 0.0;
-    for (int j = -w; j <= w; ++j) {
-      const double k = 1.0 + std::cos(M_PI * j / (w + 1));
-      const int at = i + j;
-      const bool inside = at >= 0 && at < n;
-      sum += k * (inside || std::isnan(outside) ? scratch[std::clamp(at, 0, n - 1)] : outside);
-      wsum += k;
-    }
-    out[i] = sum / wsum;
-  }
+  smooth_raised_cosine(scratch, out, n, w, outside);
 }
 
 }  // namespace stride::wbc

@@ -76,12 +76,22 @@ struct BehaviourParams {
   // max_swing_acceleration): a step up 0.6 m long in 0.26 s needs more than flat ground's 40 m/s^2,
   // and the base keeps the upper hand over it (docs/wbc.md).
   double step_swing_task_weight = 0.3, step_max_swing_acceleration = 60.0;
+  // With own swings: the swing joints' speed bound also keeps them off their position limits
+  // (WbcParams::swing_position_limits).
+  bool step_swing_position_limits = true;
+  // With own swings: a slipping stance foot's normal force is capped only while this many feet
+  // stand (WbcParams::slip_cap_min_stance).
+  int step_slip_cap_min_stance = 4;
   // kPlan on a terrain with steps: the base reference comes down below the plan's where a planned
   // stance foot would be further than its reach less plan_reach_margin_m from its HFE joint, by at
   // most plan_max_lowering_m, ramped in and out over plan_lowering_ramp_s (ReachProfile,
   // docs/wbc.md).
   bool plan_reach_lowering = true;
-  double plan_reach_margin_m = 0.02, plan_max_lowering_m = 0.15, plan_lowering_ramp_s = 0.3;
+  double plan_reach_margin_m = 0.02, plan_max_lowering_m = 0.2, plan_lowering_ramp_s = 0.3;
+  // With plan_reach_lowering the base reference also pitches with the ground under the plan's feet
+  // (nose up where the front feet stand higher than the hind): plan_pitch_gain times the slope
+  // between them, at most plan_max_pitch_rad, ramped over plan_lowering_ramp_s (docs/wbc.md).
+  double plan_pitch_gain = 1.0, plan_max_pitch_rad = 0.3;
   // kPlan on a terrain with steps: the plan's clock slows where a swing would need more than this
   // acceleration (a quintic between its ends, m/s^2; 0: never), ramped over plan_rate_ramp_s
   // (PlanClock, docs/wbc.md).
