@@ -272,7 +272,7 @@ void Behaviour::start(double t, const estimator::BaseState& base, const core::Jo
   clock_.clear();
   clock_offset_ = 0.0;
   blend_from_ = -1e9;
-  blend_z_ = blend_dz_ = 0.0;
+  blend_z_ = blend_dz_ = blend_pitch_ = blend_dpitch_ = 0.0;
   if (plan_ && on_steps()) {
     clock_.compute(*plan_, p_.plan_max_swing_acceleration, p_.plan_rate_ramp_s);
   }
@@ -290,6 +290,9 @@ ReachProfile::Value Behaviour::lowering_at(double tp) const {
   v.z += blend_z_ * (1.0 - s.s) + blend_dz_ * T * h;
   v.dz += -blend_z_ * s.ds / T + blend_dz_ * dh;
   v.ddz += -blend_z_ * s.dds / (T * T) + blend_dz_ * ddh / T;
+  v.pitch += blend_pitch_ * (1.0 - s.s) + blend_dpitch_ * T * h;
+  v.dpitch += -blend_pitch_ * s.ds / T + blend_dpitch_ * dh;
+  v.ddpitch += -blend_pitch_ * s.dds / (T * T) + blend_dpitch_ * ddh / T;
   return v;
 }
 
@@ -313,11 +316,13 @@ void Behaviour::switch_plan(double t, const PlanTable* plan) {
     // at the hand-over fades out over the lowering's ramp instead of jumping.
     const ReachProfile::Value old_low = lowering_at(tp);
     lowering_.compute(*plan_, hip_, reach_, p_.plan_reach_margin_m, p_.plan_max_lowering_m,
-                      p_.plan_lowering_ramp_s);
+                      p_.plan_lowering_ramp_s, p_.plan_pitch_gain, p_.plan_max_pitch_rad);
     const ReachProfile::Value new_low = lowering_.at(tp);
     blend_from_ = tp;
     blend_z_ = old_low.z - new_low.z;
     blend_dz_ = old_low.dz - new_low.dz;
+    blend_pitch_ = old_low.pitch - new_low.pitch;
+    blend_dpitch_ = old_low.dpitch - new_low.dpitch;
   }
   if (on_steps()) {
     clock_.compute(*plan_, p_.plan_max_swing_acceleration, p_.plan_rate_ramp_s);

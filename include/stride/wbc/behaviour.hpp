@@ -226,9 +226,9 @@ class Behaviour {
   ReachProfile lowering_;  // kPlan: the base reference's lowering (plan_reach_lowering)
   PlanClock clock_;        // kPlan: the plan's time against the controller's
   double clock_offset_ = 0.0;  // the controller's time the clock starts later (switch_plan)
-  // switch_plan: the old plan's lowering against the new one's at the hand-over (plan time
+  // switch_plan: the old plan's lowering and pitch against the new one's at the hand-over (plan time
   // blend_from_), faded out over plan_lowering_ramp_s (lowering_at).
-  double blend_from_ = -1e9, blend_z_ = 0.0, blend_dz_ = 0.0;
+  double blend_from_ = -1e9, blend_z_ = 0.0, blend_dz_ = 0.0, blend_pitch_ = 0.0, blend_dpitch_ = 0.0;
   PlanSwitchJump max_jump_;
   std::uint64_t switches_ = 0;
   std::array<Eigen::Vector3d, model::kNumFeet> swing_start_{};  // where each swing lifted off
