@@ -33,7 +33,8 @@ void write_replan(JsonWriter& w, const RunFacts& f) {
       .field("answered_by_planner", static_cast<long>(s.requests))
       .field("published", static_cast<long>(s.published))
       .field("taking_over", static_cast<long>(c.taken))
-      .field("late", static_cast<long>(c.late));
+      .field("late", static_cast<long>(c.late))
+      .field("switch_max_us", static_cast<double>(c.switch_max_ns) * 1e-3);
   long refused = 0;
   for (const auto& [why, n] : s.refused) refused += n;
   w.field("refused_total", refused);

@@ -1,5 +1,6 @@
 #include "stride/control/control_loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "stride/core/alloc_counter.hpp"
@@ -79,7 +80,9 @@ void ControlLoop::replan(double t) {
     if (mailbox_->pending()) {
       ++replans_.late;
     } else if (mailbox_->published_id() == replan_id_ && mailbox_->take()) {
+      const std::int64_t s0 = core::now_ns();
       behaviour_->switch_plan(t, &mailbox_->plan());
+      replans_.switch_max_ns = std::max(replans_.switch_max_ns, core::now_ns() - s0);
       ++replans_.taken;
     } else {
       ++replans_.refused;

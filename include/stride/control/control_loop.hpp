@@ -122,6 +122,9 @@ class ControlLoop {
   // Replans asked for, taken over, answered too late (not used) and answered without a plan.
   struct ReplanCounts {
     std::uint64_t requested = 0, taken = 0, late = 0, refused = 0;
+    // The controller's own hand-over work (wbc::Behaviour::switch_plan: the new plan's lowering,
+    // pitch and clock), the longest, on the control thread (ns).
+    std::int64_t switch_max_ns = 0;
   };
   const ReplanCounts& replans() const { return replans_; }
   // Ticks of operation (before the stop began) and in all.
