@@ -53,10 +53,10 @@ test-socketcan: build
 package: build
 	cmake --build $(BUILD) --target package
 
-# The main job on the simulation target; until the full job (plan and walk over the pallets)
-# exists, the stand scenario.
+# The main job on the simulation target: the robot stands up in front of the double pallet, sees
+# its tags, plans the walk from the learned guess, climbs it on its estimator, replanning at 5 Hz.
 run: build
-	$(BUILD)/stride run --scenario stand --duration 12
+	$(BUILD)/stride run --scenario double_pallet
 
 bench: build
 	$(BUILD)/stride bench model
