@@ -11,10 +11,12 @@
 #include <mutex>
 #include <deque>
 #include <map>
+#include <memory>
 #include <thread>
 
 #include "lie.hpp"
 #include "smoother_factors.hpp"
+#include "smoother_prior.hpp"
 #include "stride/core/alloc_counter.hpp"
 #include "stride/core/spsc_ring.hpp"
 #include "stride/core/triple_buffer.hpp"
@@ -36,14 +38,17 @@ struct Keyframe {
   std::array<Eigen::Matrix3d, kLegs> leg_cov{};
   FilterSnapshot filter;
   Eigen::Vector3d gyro = Eigen::Vector3d::Zero();  // the tick's last rate sample
-  detail::AnchorFactor anchor{};
 
-  // The anchor's reference: this keyframe's state now.
-  void anchor_here() {
-    std::copy(p, p + 3, anchor.p0);
-    std::copy(q, q + 4, anchor.q0);
-    std::copy(v, v + 3, anchor.v0);
-    std::copy(b, b + 6, anchor.b0);
+  detail::GaugeFactor gauge{};
+
+  std::vector<detail::PriorBlock> blocks() {
+    using B = detail::PriorBlock;
+    return {{p, 3, B::kPoint}, {q, 4, B::kRotation}, {v, 3, B::kVector}, {b, 6, B::kBias}};
+  }
+  // The gauge's reference: this keyframe's position and orientation now.
+  void gauge_here() {
+    std::copy(p, p + 3, gauge.p0);
+    std::copy(q, q + 4, gauge.q0);
   }
   Eigen::Matrix3d rotation() const {
     return Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
@@ -117,10 +122,14 @@ struct FixedLagSmoother::Impl {
   SmootherStats stats;
   double solve_ms_sum = 0.0;
   std::vector<SmoothedKeyframe> trajectory;
+  // What the keyframes that left the window knew (the first: the filter's state).
+  detail::MarginalPrior prior;
 
   void ingest(const SmootherInput& in, bool* added);
   void add_keyframe(const SmootherInput& in);
   void drop_oldest();
+  void marginalize_oldest();
+  Eigen::VectorXd anchor_sigma() const;
   void solve();
   int process();
 };
@@ -230,20 +239,73 @@ void FixedLagSmoother::Impl::add_keyframe(const SmootherInput& in) {
   }
   const bool first = window.empty();
   window.push_back(k);
-  if (first) window.front().anchor_here();  // the first anchor: the filter's state
+  if (first) {  // the filter's state
+    window.front().gauge_here();
+    prior.reset(window.front().blocks(), anchor_sigma());
+  }
   pre.reset(Eigen::Vector3d(k.b[0], k.b[1], k.b[2]), Eigen::Vector3d(k.b[3], k.b[4], k.b[5]));
   ticks_since_keyframe = 0;
   ++stats.keyframes;
   while (static_cast<int>(window.size()) > params.window_keyframes) drop_oldest();
 }
 
+// The first prior's standard deviations (tangent order: position, rotation about the world's x,
+// y, z, velocity, gyro bias, accelerometer bias).
+Eigen::VectorXd FixedLagSmoother::Impl::anchor_sigma() const {
+  Eigen::VectorXd sigma(15);
+  sigma << Eigen::Vector3d::Constant(params.anchor_position_m), params.anchor_tilt_rad, params.anchor_tilt_rad,
+      params.anchor_yaw_rad, Eigen::Vector3d::Constant(params.anchor_velocity_m_s),
+      Eigen::Vector3d::Constant(params.anchor_gyro_bias), Eigen::Vector3d::Constant(params.anchor_accel_bias);
+  return sigma;
+}
+
+void FixedLagSmoother::Impl::marginalize_oldest() {
+  Keyframe& k0 = window[0];
+  Keyframe& k1 = window[1];
+  // The factors the oldest keyframe leaves: the IMU's to the next one, its stance feet's (as solve()
+  // adds them).
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+  std::vector<detail::LinearizedFactor> factors;
+  costs.emplace_back(detail::ImuFactor::create(k1.pre, kGravity, params.gyro_bias_walk, params.accel_bias_walk));
+  factors.push_back({costs.back().get(), nullptr, {k0.p, k0.q, k0.v, k0.b, k1.p, k1.q, k1.v, k1.b}});
+  const ceres::CauchyLoss cauchy(params.cauchy_scale);
+  std::vector<int> ids;
+  for (int leg = 0; leg < kLegs; ++leg) {
+    auto it = k0.landmark[leg] >= 0 ? landmarks.find(k0.landmark[leg]) : landmarks.end();
+    if (it == landmarks.end()) continue;
+    costs.emplace_back(detail::LegFactor::create(k0.y[leg], k0.rolled[leg], k0.leg_cov[leg]));
+    factors.push_back({costs.back().get(), &cauchy, {k0.p, k0.q, it->second.data()}});
+    ids.push_back(it->first);
+  }
+  for (const auto& [id, f] : landmarks) {
+    if (prior.constrains(f.data())) ids.push_back(id);
+  }
+  // A landmark no later keyframe sees (and no standing foot still holds) goes with the keyframe.
+  std::vector<detail::PriorBlock> drop = k0.blocks(), keep = k1.blocks();
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  for (int id : ids) {
+    bool used = false;
+    for (std::size_t i = 1; i < window.size(); ++i) {
+      for (int l : window[i].landmark) used |= l == id;
+    }
+    for (int l : current_landmark) used |= l == id;
+    (used ? keep : drop).push_back({landmarks[id].data(), 3, detail::PriorBlock::kPoint});
+  }
+  if (!prior.marginalize(factors, drop, keep)) {
+    ++stats.failed;
+    prior.reset(k1.blocks(), anchor_sigma());  // start over from the next keyframe's state
+  }
+}
+
 void FixedLagSmoother::Impl::drop_oldest() {
   if (params.record_trajectory) trajectory.push_back(window.front().smoothed());
+  marginalize_oldest();
   window.pop_front();
-  window.front().anchor_here();  // the new oldest, where the last solve put it
-  // Landmarks no keyframe sees any more (and no standing foot still holds) go.
+  window.front().gauge_here();  // where the last solve put it
+  // Landmarks no keyframe sees any more (and no standing foot still holds, nor the prior) go.
   for (auto it = landmarks.begin(); it != landmarks.end();) {
-    bool used = false;
+    bool used = prior.constrains(it->second.data());
     for (const Keyframe& k : window) {
       for (int id : k.landmark) used |= id == it->first;
     }
@@ -262,16 +324,15 @@ void FixedLagSmoother::Impl::solve() {
     problem.AddParameterBlock(k.v, 3);
     problem.AddParameterBlock(k.b, 6);
   }
-  Keyframe& oldest = window.front();
-  detail::AnchorFactor an = oldest.anchor;
-  an.sigma_p = params.anchor_position_m;
-  an.sigma_tilt = params.anchor_tilt_rad;
-  an.sigma_yaw = params.anchor_yaw_rad;
-  an.sigma_v = params.anchor_velocity_m_s;
-  an.sigma_bg = params.anchor_gyro_bias;
-  an.sigma_ba = params.anchor_accel_bias;
-  problem.AddResidualBlock(detail::AnchorFactor::create(an), nullptr, oldest.p, oldest.q, oldest.v,
-                           oldest.b);
+  {
+    std::vector<double*> blocks;
+    for (const detail::PriorBlock& b : prior.blocks()) blocks.push_back(b.data);
+    problem.AddResidualBlock(prior.cost_function(), nullptr, blocks);
+    detail::GaugeFactor g = window.front().gauge;
+    g.sigma_p = params.anchor_position_m;
+    g.sigma_yaw = params.anchor_yaw_rad;
+    problem.AddResidualBlock(detail::GaugeFactor::create(g), nullptr, window.front().p, window.front().q);
+  }
   int leg_factors = 0;
   for (std::size_t i = 0; i < window.size(); ++i) {
     Keyframe& k = window[i];

@@ -1,6 +1,7 @@
 // The fixed-lag smoother's Ceres factors (private to the estimator module; Ceres stays in its
 // .cpp files): the IMU preintegration between two keyframes, a stance foot seen from a keyframe
-// (leg odometry), and the fixed prior that anchors the window's oldest keyframe. A keyframe's
+// (leg odometry), the gauge on the window's oldest keyframe; the marginalization prior is in
+// smoother_prior.hpp. A keyframe's
 // parameter blocks: position (3), orientation quaternion x, y, z, w (4, Eigen's order, on
 // ceres::EigenQuaternionManifold), velocity (3), biases gyro then accelerometer (6).
 #pragma once
@@ -103,30 +104,21 @@ struct LegFactor {
   Eigen::Matrix3d sqrt_info_;
 };
 
-// The fixed prior on the window's oldest keyframe: its state when it became the oldest, with
-// fixed standard deviations (position and yaw: the gauge; roll, pitch, velocity, biases: what
-// the dropped keyframes knew, summarized).
-struct AnchorFactor {
-  double p0[3], q0[4], v0[3], b0[6];
-  double sigma_p, sigma_tilt, sigma_yaw, sigma_v, sigma_bg, sigma_ba;
+// The gauge: the window's oldest keyframe's position and yaw held where the last solve put them
+// (nothing the smoother measures sees them; the marginalization prior says nothing of them).
+struct GaugeFactor {
+  double p0[3], q0[4];  // x, y, z, w
+  double sigma_p, sigma_yaw;
   template <class T>
-  bool operator()(const T* p, const T* q, const T* v, const T* b, T* r) const {
+  bool operator()(const T* p, const T* q, T* r) const {
     for (int k = 0; k < 3; ++k) r[k] = (p[k] - p0[k]) / sigma_p;
     const Eigen::Map<const Eigen::Quaternion<T>> qm(q);
     const Eigen::Quaternion<T> q_ref{T(q0[3]), T(q0[0]), T(q0[1]), T(q0[2])};
-    const Eigen::Matrix<T, 3, 1> e = log_quaternion<T>(q_ref.conjugate() * qm);  // body frame
-    // The error's vertical part in the world is yaw.
-    const Eigen::Matrix<T, 3, 1> ew = q_ref.toRotationMatrix() * e;
-    r[3] = ew[0] / sigma_tilt;
-    r[4] = ew[1] / sigma_tilt;
-    r[5] = ew[2] / sigma_yaw;
-    for (int k = 0; k < 3; ++k) r[6 + k] = (v[k] - v0[k]) / sigma_v;
-    for (int k = 0; k < 3; ++k) r[9 + k] = (b[k] - b0[k]) / sigma_bg;
-    for (int k = 0; k < 3; ++k) r[12 + k] = (b[3 + k] - b0[3 + k]) / sigma_ba;
+    r[3] = log_quaternion<T>(qm * q_ref.conjugate())[2] / sigma_yaw;  // about the world's vertical
     return true;
   }
-  static ceres::CostFunction* create(const AnchorFactor& a) {
-    return new ceres::AutoDiffCostFunction<AnchorFactor, 15, 3, 4, 3, 6>(new AnchorFactor(a));
+  static ceres::CostFunction* create(const GaugeFactor& g) {
+    return new ceres::AutoDiffCostFunction<GaugeFactor, 4, 3, 4>(new GaugeFactor(g));
   }
 };
 

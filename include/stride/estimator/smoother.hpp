@@ -1,9 +1,9 @@
 // The fixed-lag smoother: a Ceres factor graph over the last window_keyframes keyframes (every
 // keyframe_every_ticks control ticks: 20 Hz over 1.5 s by default), with IMU preintegration
-// between keyframes, stance-foot (leg odometry) factors under a Cauchy loss, and a fixed prior
-// anchoring the oldest keyframe (its state when it became the oldest; see docs/estimator.md for
-// why a fixed prior rather than the Schur complement). Each solve is bounded by
-// max_solver_time_s and max_iterations.
+// between keyframes, stance-foot (leg odometry) factors under a Cauchy loss, the marginalization
+// prior (what the keyframes that left the window knew, the gauge's directions taken out) and the
+// gauge (the oldest keyframe's position and yaw held where the last solve put them); see
+// docs/estimator.md for why. Each solve is bounded by max_solver_time_s and max_iterations.
 //
 // Threads: the control thread push()es one SmootherInput a tick into a fixed SPSC ring (no
 // allocation, no lock, never waits; a full ring drops and counts) and polls corrections from a
@@ -40,7 +40,8 @@ struct SmootherParams {
   double kinematics_noise_m = 0.002, encoder_noise_rad = 0.002, cauchy_scale = 3.0;
   double joint_latency_s = 0.0025;
   bool rolling_feet = true;
-  // The anchor on the oldest keyframe.
+  // The first prior (the filter's state; tilt, velocity, biases) and the gauge on the oldest
+  // keyframe (position, yaw).
   double anchor_position_m = 1e-3, anchor_tilt_rad = 3e-3, anchor_yaw_rad = 1e-3;
   double anchor_velocity_m_s = 0.02, anchor_gyro_bias = 5e-3, anchor_accel_bias = 0.05;
   // Keep the smoothed keyframes leaving the window (replay's trajectory; allocates).
