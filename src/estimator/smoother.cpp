@@ -81,7 +81,7 @@ SmootherParams smoother_params_for(const config::Board& board) {
 
 struct FixedLagSmoother::Impl {
   Impl(const model::Model& m, const SmootherParams& p, const config::Pose& imu_in_base)
-      : model(m), params(p), imu_in_base(imu_in_base), legs(m, imu_in_base) {
+      : model(m), params(p), imu_in_base(imu_in_base), legs(m, imu_in_base), rolling_legs(m, imu_in_base) {
     for (int leg = 0; leg < kLegs; ++leg) foot_radius[leg] = p.rolling_feet ? m.foot_radius[leg] : 0.0;
   }
 
@@ -89,6 +89,11 @@ struct FixedLagSmoother::Impl {
   SmootherParams params;
   config::Pose imu_in_base;
   LegKinematics legs;
+  // The shanks' rates for the rolling from the angles' change, not the drives' qd: a constant qd
+  // offset (0.016 rad/s per joint in the PD stand's replies) would roll a minute's stance 5 cm.
+  LegKinematics rolling_legs;
+  core::JointState last_joints;
+  bool have_joints = false;
   std::array<double, kLegs> foot_radius{};
 
   core::SpscRing<SmootherInput, kInputCapacity> ring;
@@ -154,6 +159,15 @@ void FixedLagSmoother::Impl::ingest(const SmootherInput& in, bool* added) {
     have_imu = true;
   }
   legs.compute(t.joints, params.joint_latency_s);
+  core::JointState from_angles = t.joints;
+  for (int j = 0; j < model::kNj; ++j) {
+    from_angles.qd[j] = have_joints && tick_dt > 0.0 && last_joints.valid[j] && t.joints.valid[j]
+                            ? (t.joints.q[j] - last_joints.q[j]) / tick_dt
+                            : 0.0;
+  }
+  rolling_legs.compute(from_angles, 0.0);
+  last_joints = t.joints;
+  have_joints = true;
   // A standing foot's centre rolls; a foot that lifts ends its landmark.
   const Eigen::Matrix3d r_f = Eigen::Quaterniond(in.filter.quaternion_xyzw[3], in.filter.quaternion_xyzw[0],
                                                  in.filter.quaternion_xyzw[1], in.filter.quaternion_xyzw[2])
@@ -168,7 +182,7 @@ void FixedLagSmoother::Impl::ingest(const SmootherInput& in, bool* added) {
       continue;
     }
     if (current_landmark[leg] >= 0 && tick_dt > 0.0) {
-      const Eigen::Vector3d omega = r_f * (gyro + legs.shank_omega(leg));
+      const Eigen::Vector3d omega = r_f * (gyro + rolling_legs.shank_omega(leg));
       rolled[leg] += omega.cross(Eigen::Vector3d(0.0, 0.0, foot_radius[leg])) * tick_dt;
     }
   }
