@@ -332,8 +332,10 @@ TEST(WbcScenarioTest, TheEstimatorKeepsTheStanceAsTheTruthDoes) {
 // measurements and re-anchors well above the dry walk's) and the estimate recovers: at the end
 // of the walk within the walking goals (docs/estimator.md, "Slip").
 TEST(WbcScenarioTest, TheFilterLeavesASlippingFootOutAndTheEstimateRecovers) {
-  const Output dry = run_json("--scenario flat --seed 1");
-  const Output icy = run_json("--scenario flat --seed 1 --slip-patch 1.495,0.21,0.08,0.1");
+  // Open loop: the patch lies under a foothold of the plan as first made (a replan's footholds
+  // may move off it).
+  const Output dry = run_json("--scenario flat --seed 1 --replan off");
+  const Output icy = run_json("--scenario flat --seed 1 --replan off --slip-patch 1.495,0.21,0.08,0.1");
   ASSERT_EQ(icy.exit_code, 0) << icy.out;
   EXPECT_EQ(json_value(icy.out, "success"), "true") << icy.out;
   EXPECT_GE(json_number(icy.out, "stance_slide_max_m"), 0.08) << "the foot slid on the patch: " << icy.out;
