@@ -6,6 +6,8 @@
 // (results-<shard>-w<worker>.jsonl in --out), so a suite resumes where it stopped and shards
 // (--shard K/N) split it over machines.
 #include <dirent.h>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -17,6 +19,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -536,8 +539,15 @@ int verb_eval(int argc, char** argv) {
     }
   }
   check_obstacle_source(s.out, s.obstacle_source);
+  // One suite at a time per directory: two would walk the same tasks and append them twice.
+  const int lock = ::open((s.out + "/.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock < 0 || ::flock(lock, LOCK_EX | LOCK_NB) != 0) {
+    throw std::runtime_error("stride eval: " + s.out + " is being written by another stride eval (" + s.out +
+                             "/.lock is held); wait for it, or give another --out");
+  }
   run_suite(s);
   report(s, args.flag_set("json"));
+  ::close(lock);
   return 0;
 }
 

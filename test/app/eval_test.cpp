@@ -1,6 +1,11 @@
 // stride eval, the paper's Fig. 7 as a suite: a slice of it (three flat tasks, the learned
 // initializer capped at 5 iterations) walks every task, resumes without walking again, draws
-// fig7.png, and refuses the seed the shipped net was trained on.
+// fig7.png, and refuses the seed the shipped net was trained on, a disturbance it cannot apply
+// and a second suite in a directory another one writes.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -24,6 +29,21 @@ TEST(EvalTest, AFlatSliceWalksEveryTaskAndResumes) {
   EXPECT_EQ(again.exit_code, 0) << again.out;
   EXPECT_NE(again.out.find("already in"), std::string::npos) << again.out;
   EXPECT_EQ(json_value(again.out, "successes"), "3") << again.out;
+}
+
+// A second suite writing into a directory another one holds is refused, saying which.
+TEST(EvalTest, OneSuiteAtATimePerDirectory) {
+  const std::string out = ::testing::TempDir() + "stride_eval_locked";
+  std::filesystem::remove_all(out);
+  std::filesystem::create_directories(out);
+  const int fd = ::open((out + "/.lock").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  const Output o = run_stride("eval --env flat --tasks 1 --iterations 5 --init learned --out " + out);
+  ::close(fd);
+  EXPECT_EQ(o.exit_code, 1) << o.out;
+  EXPECT_NE(o.out.find("another stride eval"), std::string::npos) << o.out;
+  EXPECT_FALSE(std::filesystem::exists(out + "/eval.json"));
 }
 
 TEST(EvalTest, RefusesTheNetsTrainingSeed) {
